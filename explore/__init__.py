@@ -1,0 +1,3 @@
+"""chicane.explore (built in a later issue)."""
+
+__all__: list[str] = []

@@ -1,0 +1,204 @@
+"""The Magic Formula tire as a traced CasADi Function with a numpy front end."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from fullmodel.errors import TireInputError
+from fullmodel.tire.equations import OUTPUT_NAMES, Regularisation, magic_formula_expressions
+from fullmodel.tire.parameters import TireParameters, parameters_from_tir
+from fullmodel.tire.tirfile import read_tir
+
+__all__ = ["MagicFormula", "INPUT_NAMES", "FORCE_NAMES"]
+
+INPUT_NAMES = ("fz", "slip_ratio", "slip_angle", "camber", "vx")
+FORCE_NAMES = ("Fx", "Fy", "Mx", "My", "Mz")
+
+
+class MagicFormula:
+    """Steady-state Magic Formula tire (MF 5.2 / PAC2002 or MF 6.1) from a ``.tir`` file.
+
+    The equations (:mod:`fullmodel.tire.equations`) are traced once into :attr:`function`, a
+    ``casadi.Function`` named ``magic_formula`` with scalar inputs ``fz`` [N], ``slip_ratio``
+    [-], ``slip_angle`` [rad], ``camber`` [rad], ``vx`` [m/s] and outputs ``Fx, Fy`` [N],
+    ``Mx, My, Mz`` [N m], the pure-slip forces ``Fx0, Fy0`` [N], the slip stiffness ``Kxk``
+    [N] and cornering stiffness ``Kya`` [N/rad] at the operating point, and the friction
+    coefficients ``mux, muy`` [-]. Forces and moments are in the ISO-W axes of the file.
+
+    Parameters
+    ----------
+    parameters: the coefficient set (see :meth:`from_tir`).
+    limit_checks: saturate inputs to the file's ranges and reduce forces below VXLOW (TNO
+        "limit checks"); off by default so that the NLP sees one smooth model.
+    pressure: inflation pressure [Pa] for MF 6.1 (default INFLPRES of the file).
+    regularisation: the small guards of the equations.
+    jit: compile :attr:`function` to machine code with the system C compiler (CasADi's JIT,
+        about 0.3 s once); numbers are identical, batch evaluation is 2-3x faster. The
+        symbolic expressions used by the vehicle model and the NLP are unaffected.
+    """
+
+    def __init__(
+        self,
+        parameters: TireParameters,
+        *,
+        limit_checks: bool = False,
+        pressure: float | None = None,
+        regularisation: Regularisation = Regularisation(),
+        jit: bool = False,
+    ):
+        self.parameters = parameters
+        self.jit = jit
+        self.limit_checks = limit_checks
+        self.regularisation = regularisation
+        syms = [ca.SX.sym(n) for n in INPUT_NAMES]
+        out = magic_formula_expressions(
+            parameters,
+            *syms,
+            pressure=pressure,
+            limit_checks=limit_checks,
+            reg=regularisation,
+        )
+        options = {"cse": True}
+        if jit:
+            options.update(
+                jit=True,
+                compiler="shell",
+                jit_cleanup=True,
+                jit_temp_suffix=True,
+                jit_options={"flags": ["-O2", "-fno-math-errno"], "verbose": False},
+            )
+        self.function = ca.Function(
+            "magic_formula",
+            syms,
+            # densify: a structurally zero output (Mx of a file without QSX) would otherwise
+            # have no nonzero and the zero-copy buffer would leave its memory unwritten.
+            [ca.densify(out[n]) for n in OUTPUT_NAMES],
+            list(INPUT_NAMES),
+            list(OUTPUT_NAMES),
+            options,
+        )
+        forces = ca.vertcat(*[out[n] for n in FORCE_NAMES])
+        jac = ca.jacobian(forces, ca.vertcat(*syms))
+        self.jacobian_function = ca.Function(
+            "magic_formula_jacobian",
+            syms,
+            [ca.densify(forces), ca.densify(ca.reshape(jac, 25, 1))],
+            list(INPUT_NAMES),
+            ["forces", "jac"],
+            options,
+        )
+        self._mapped: dict[tuple[str, int], ca.Function] = {}
+
+    @classmethod
+    def from_tir(cls, path: str | Path, **options) -> MagicFormula:
+        """Read a ``.tir`` file and build the model (options as for the constructor)."""
+        return cls(parameters_from_tir(read_tir(path)), **options)
+
+    @property
+    def version(self) -> str:
+        return self.parameters.version
+
+    @property
+    def fnomin(self) -> float:
+        return self.parameters.fnomin
+
+    def _map(self, which: str, n: int) -> ca.Function:
+        key = (which, n)
+        if key not in self._mapped:
+            base = self.function if which == "f" else self.jacobian_function
+            if len(self._mapped) > 16:  # a few batch sizes are reused; keep memory bounded
+                self._mapped.clear()
+            self._mapped[key] = base.map(n)
+        return self._mapped[key]
+
+    @staticmethod
+    def _inputs(fz, slip_ratio, slip_angle, camber, vx) -> tuple[np.ndarray, ...]:
+        arrays = np.broadcast_arrays(
+            *[np.asarray(a, dtype=float) for a in (fz, slip_ratio, slip_angle, camber, vx)]
+        )
+        for name, a in zip(INPUT_NAMES, arrays, strict=True):
+            bad = ~np.isfinite(a)
+            if bad.any():
+                i = int(np.flatnonzero(bad.ravel())[0])
+                raise TireInputError(
+                    f"tire input {name}[{i}] = {a.ravel()[i]!r} is not a finite number"
+                )
+        fz_arr = arrays[0]
+        if (fz_arr <= 0).any():
+            i = int(np.flatnonzero((fz_arr <= 0).ravel())[0])
+            raise TireInputError(
+                f"tire input fz[{i}] = {fz_arr.ravel()[i]:g} N: the normal load must be > 0 "
+                "(the Magic Formula describes a tyre in contact)"
+            )
+        return arrays
+
+    def evaluate(
+        self,
+        *,
+        fz,
+        slip_ratio=0.0,
+        slip_angle=0.0,
+        camber=0.0,
+        vx=20.0,
+        outputs: tuple[str, ...] | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Evaluate at numpy inputs (broadcast together); returns a dict of arrays of that shape.
+
+        Raises :class:`TireInputError` for NaN/inf inputs or fz <= 0.
+        """
+        arrays = self._inputs(fz, slip_ratio, slip_angle, camber, vx)
+        shape = arrays[0].shape
+        res = self._call("f", arrays, [1] * len(OUTPUT_NAMES))
+        names = OUTPUT_NAMES if outputs is None else outputs
+        idx = {name: i for i, name in enumerate(OUTPUT_NAMES)}
+        return {k: res[idx[k]].reshape(shape) for k in names}
+
+    def evaluate_with_jacobian(
+        self, *, fz, slip_ratio=0.0, slip_angle=0.0, camber=0.0, vx=20.0
+    ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Forces and moments plus their Jacobian, shape ``(n, 5, 5)``: d(Fx..Mz)/d(inputs)."""
+        arrays = self._inputs(fz, slip_ratio, slip_angle, camber, vx)
+        shape = arrays[0].shape
+        forces, jac = self._call("j", arrays, [5, 25])
+        forces = forces.reshape(-1, 5)
+        # CasADi stores the 5x5 Jacobian column-major: jac[k, i, j] = d out_i / d in_j.
+        jac = jac.reshape(-1, 5, 5).transpose(0, 2, 1)
+        return {k: forces[:, i].reshape(shape) for i, k in enumerate(FORCE_NAMES)}, jac
+
+    def _call(self, which: str, arrays, out_rows: list[int]) -> list[np.ndarray]:
+        """Evaluate the mapped Function through CasADi's zero-copy buffer interface.
+
+        Converting numpy arrays to ``DM`` and back costs more than the tire itself; the buffer
+        reads the inputs and writes the outputs in place.
+        """
+        n = max(int(arrays[0].size), 1)
+        mapped = self._map(which, n)
+        inputs = [np.ascontiguousarray(a, dtype=float).reshape(n) for a in arrays]
+        results = [np.empty(rows * n) for rows in out_rows]
+        buffer, trigger = mapped.buffer()
+        for i, a in enumerate(inputs):
+            buffer.set_arg(i, memoryview(a))
+        for i, r in enumerate(results):
+            buffer.set_res(i, memoryview(r))
+        trigger()
+        return results
+
+    def summary(self) -> str:
+        """A few lines describing the tire: version, size, friction and stiffness at FNOMIN."""
+        p = self.parameters
+        r = self.evaluate(fz=p.fnomin, vx=p.values["LONGVL"])
+        lines = [
+            f"tire file      {p.source}",
+            f"MF version     {p.version}",
+            f"FNOMIN         {p.fnomin:.1f} N",
+            f"R0             {p.unloaded_radius:.4f} m",
+            f"LONGVL         {p.values['LONGVL']:.2f} m/s",
+            f"mu_x, mu_y     {float(r['mux']):.3f}, {float(r['muy']):.3f} at FNOMIN",
+            f"K_x / Fz       {float(r['Kxk']) / p.fnomin:.2f} per unit slip ratio",
+            f"K_y / Fz       {float(r['Kya']) / p.fnomin:.2f} per rad",
+            f"defaulted keys {len(p.defaulted)}",
+        ]
+        return "\n".join(lines)

@@ -1,0 +1,3 @@
+"""chicane.surrogates (built in a later issue)."""
+
+__all__: list[str] = []
