@@ -68,6 +68,9 @@ class Regularisation:
     eps_sqrt: float = 1e-9
 
 
+DEFAULT_REGULARISATION = Regularisation()
+
+
 def _sgn(x):
     """sign with sign(0) = +1, as the MF denominators need (MF_NOTES pitfall 7)."""
     return ca.if_else(x >= 0, 1.0, -1.0)
@@ -100,7 +103,7 @@ def magic_formula_expressions(
     *,
     pressure: float | None = None,
     limit_checks: bool = False,
-    reg: Regularisation = Regularisation(),
+    reg: Regularisation = DEFAULT_REGULARISATION,
 ) -> dict:
     """Return the outputs of :data:`OUTPUT_NAMES` as CasADi expressions of the inputs.
 
@@ -205,16 +208,25 @@ def magic_formula_expressions(
             * Fz0p
             * (1.0 + c["PPY1"] * dpi)
             * (1.0 - c["PKY3"] * ca.fabs(g))
-            * ca.sin(PKY4 * ca.atan((fz / Fz0p) / ((c["PKY2"] + PKY5 * g**2) * (1.0 + c["PPY2"] * dpi))))
+            * ca.sin(
+                PKY4 * ca.atan((fz / Fz0p) / ((c["PKY2"] + PKY5 * g**2) * (1.0 + c["PPY2"] * dpi)))
+            )
             * c["LKY"]
         )
         Kya_p = Kya + eps * _sgn(Kya)  # (4.E39)
         if v52:
             SHy = (c["PHY1"] + c["PHY2"] * dfz) * c["LHY"] + c["PHY3"] * g
-            SVy = fz * (c["PVY1"] + c["PVY2"] * dfz + (c["PVY3"] + c["PVY4"] * dfz) * g) * c["LVY"] * LMUYp
+            SVy = (
+                fz
+                * (c["PVY1"] + c["PVY2"] * dfz + (c["PVY3"] + c["PVY4"] * dfz) * g)
+                * c["LVY"]
+                * LMUYp
+            )
         else:
             SVyg = fz * (c["PVY3"] + c["PVY4"] * dfz) * g * c["LKYC"] * LMUYp  # (4.E28)
-            Kyg0 = fz * (c["PKY6"] + c["PKY7"] * dfz) * (1.0 + c["PPY5"] * dpi) * c["LKYC"]  # (4.E30)
+            Kyg0 = (
+                fz * (c["PKY6"] + c["PKY7"] * dfz) * (1.0 + c["PPY5"] * dpi) * c["LKYC"]
+            )  # (4.E30)
             SHy = (c["PHY1"] + c["PHY2"] * dfz) * c["LHY"] + (Kyg0 * g - SVyg) / Kya_p  # (4.E27)
             SVy = fz * (c["PVY1"] + c["PVY2"] * dfz) * c["LVY"] * LMUYp + SVyg  # (4.E29)
         SHy = SHy * red_smooth
@@ -230,7 +242,7 @@ def magic_formula_expressions(
         Dy = muy * fz
         Ey = ca.fmin(
             (c["PEY1"] + c["PEY2"] * dfz)
-            * (1.0 + c["PEY5"] * g**2 - (c["PEY3"] + c["PEY4"] * g) * ca.sign(ay))
+            * (1.0 + c["PEY5"] * g**2 - (c["PEY3"] + c["PEY4"] * g) * _sgn(ay))
             * c["LEY"],
             1.0,
         )
@@ -332,12 +344,15 @@ def magic_formula_expressions(
         * ca.sin(c["QSX7"] * gamma + c["QSX8"] * ca.atan(c["QSX9"] * Fy / Fz0))
         + c["QSX10"] * ca.atan(c["QSX11"] * fz_mx / Fz0) * gamma
     ) + R0 * c["LMX"] * (
-        Fy * (c["QSX13"] + c["QSX14"] * ca.fabs(gamma)) - fz_mx * c["QSX12"] * gamma * ca.fabs(gamma)
+        Fy * (c["QSX13"] + c["QSX14"] * ca.fabs(gamma))
+        - fz_mx * c["QSX12"] * gamma * ca.fabs(gamma)
     )
 
     # ---- rolling resistance moment ---------------------------------------------------------
     fz_my = fz if fzmin is None else ca.if_else(fz < fzmin, fz * (fz / fzmin), fz)
-    speed_terms = c["QSY1"] + c["QSY2"] * Fx / Fz0 + c["QSY3"] * ca.fabs(vx / V0) + c["QSY4"] * (vx / V0) ** 4
+    speed_terms = (
+        c["QSY1"] + c["QSY2"] * Fx / Fz0 + c["QSY3"] * ca.fabs(vx / V0) + c["QSY4"] * (vx / V0) ** 4
+    )
     if v52:
         My = -R0 * fz_my * c["LMY"] * speed_terms
     else:
@@ -361,4 +376,16 @@ def magic_formula_expressions(
     )
     My = ca.if_else(vx == 0, 0.0, My)
 
-    return dict(Fx=Fx, Fy=Fy, Mx=Mx, My=My, Mz=Mz, Fx0=Fx0, Fy0=Fy0, Kxk=Kxk, Kya=lat["Kya"], mux=mux, muy=muy)
+    return dict(
+        Fx=Fx,
+        Fy=Fy,
+        Mx=Mx,
+        My=My,
+        Mz=Mz,
+        Fx0=Fx0,
+        Fy0=Fy0,
+        Kxk=Kxk,
+        Kya=lat["Kya"],
+        mux=mux,
+        muy=muy,
+    )

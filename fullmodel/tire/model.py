@@ -8,7 +8,12 @@ import casadi as ca
 import numpy as np
 
 from fullmodel.errors import TireInputError
-from fullmodel.tire.equations import OUTPUT_NAMES, Regularisation, magic_formula_expressions
+from fullmodel.tire.equations import (
+    DEFAULT_REGULARISATION,
+    OUTPUT_NAMES,
+    Regularisation,
+    magic_formula_expressions,
+)
 from fullmodel.tire.parameters import TireParameters, parameters_from_tir
 from fullmodel.tire.tirfile import read_tir
 
@@ -46,7 +51,7 @@ class MagicFormula:
         *,
         limit_checks: bool = False,
         pressure: float | None = None,
-        regularisation: Regularisation = Regularisation(),
+        regularisation: Regularisation = DEFAULT_REGULARISATION,
         jit: bool = False,
     ):
         self.parameters = parameters
@@ -124,7 +129,7 @@ class MagicFormula:
             if bad.any():
                 i = int(np.flatnonzero(bad.ravel())[0])
                 raise TireInputError(
-                    f"tire input {name}[{i}] = {a.ravel()[i]!r} is not a finite number"
+                    f"tire input {name}[{i}] = {float(a.ravel()[i])} is not a finite number"
                 )
         fz_arr = arrays[0]
         if (fz_arr <= 0).any():

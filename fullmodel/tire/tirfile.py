@@ -117,16 +117,14 @@ def _parse_value(raw: str, *, path: str, line: int, section: str, key: str) -> f
     try:
         value = float(raw.replace("D", "e").replace("d", "e"))
     except ValueError:
-        raise TireFileError(
-            f"{path}:{line}: [{section}] {key} = {raw!r} is not a number"
-        ) from None
+        raise TireFileError(f"{path}:{line}: [{section}] {key} = {raw!r} is not a number") from None
     if not math.isfinite(value):
         raise TireFileError(f"{path}:{line}: [{section}] {key} = {raw!r} is not a finite number")
     return value
 
 
 def read_tir(path: str | Path) -> TirFile:
-    """Parse a ``.tir`` file. Raises :class:`TireFileError` naming file, line and key on bad input."""
+    """Parse a ``.tir`` file; bad input raises :class:`TireFileError` naming file, line and key."""
     path = Path(path)
     try:
         data = path.read_bytes()
