@@ -4,7 +4,7 @@ This package imports nothing else of chicane. Physics (tire, vehicle parameters)
 from the problem and its transcription.
 """
 
-from fullmodel import tire
+from fullmodel import tire, vehicle
 from fullmodel.errors import (
     ChicaneError,
     TireFileError,
@@ -12,9 +12,15 @@ from fullmodel.errors import (
     UnknownNameError,
     VehicleError,
 )
+from fullmodel.vehicle import CATALOGUE, apply_design, design_variable, load_vehicle
 
 __all__ = [
     "tire",
+    "vehicle",
+    "load_vehicle",
+    "apply_design",
+    "design_variable",
+    "CATALOGUE",
     "ChicaneError",
     "TireFileError",
     "TireInputError",

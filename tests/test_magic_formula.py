@@ -234,12 +234,23 @@ def test_batch_equals_pointwise_and_keeps_shape():
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="the JIT needs a C compiler")
 def test_jit_gives_identical_numbers():
+    """2500 points: two compiled chunks of 1024 plus a remainder through the VM."""
     path = shared_tire("MagicFormula61_Parameters.tir")
     vm, jit = load(path), load(path, jit=True)
-    pts = box_grid(vm)
+    rng = np.random.default_rng(7)
+    n = 2500
+    pts = dict(
+        fz=rng.uniform(0.5, 1.5, n) * vm.fnomin,
+        slip_ratio=rng.uniform(-0.3, 0.3, n),
+        slip_angle=rng.uniform(-0.3, 0.3, n),
+        camber=rng.choice([0.0, 0.05], n),
+        vx=20.0,
+    )
     a, b = vm.evaluate(**pts), jit.evaluate(**pts)
     for name in FORCE_NAMES:
         np.testing.assert_allclose(a[name], b[name], rtol=1e-13, atol=1e-10)
+    (_, ja), (_, jb) = vm.evaluate_with_jacobian(**pts), jit.evaluate_with_jacobian(**pts)
+    np.testing.assert_allclose(ja, jb, rtol=1e-12, atol=1e-9)
 
 
 def test_tire_function_is_the_symbolic_path_too():

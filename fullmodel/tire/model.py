@@ -19,6 +19,8 @@ from fullmodel.tire.tirfile import read_tir
 
 __all__ = ["MagicFormula", "INPUT_NAMES", "FORCE_NAMES"]
 
+_CHUNK = 1024  # points per call of the compiled map (jit=True)
+
 INPUT_NAMES = ("fz", "slip_ratio", "slip_angle", "camber", "vx")
 FORCE_NAMES = ("Fx", "Fy", "Mx", "My", "Mz")
 
@@ -40,9 +42,10 @@ class MagicFormula:
         "limit checks"); off by default so that the NLP sees one smooth model.
     pressure: inflation pressure [Pa] for MF 6.1 (default INFLPRES of the file).
     regularisation: the small guards of the equations.
-    jit: compile :attr:`function` to machine code with the system C compiler (CasADi's JIT,
-        about 0.3 s once); numbers are identical, batch evaluation is 2-3x faster. The
-        symbolic expressions used by the vehicle model and the NLP are unaffected.
+    jit: compile the batch evaluation to machine code with the system C compiler (CasADi's
+        JIT, under a second once); numbers are identical, batches are about 3x faster.
+        :attr:`function`, the symbolic path used by the vehicle model and the NLP, is the
+        same either way.
     """
 
     def __init__(
@@ -67,14 +70,6 @@ class MagicFormula:
             reg=regularisation,
         )
         options = {"cse": True}
-        if jit:
-            options.update(
-                jit=True,
-                compiler="shell",
-                jit_cleanup=True,
-                jit_temp_suffix=True,
-                jit_options={"flags": ["-O2", "-fno-math-errno"], "verbose": False},
-            )
         self.function = ca.Function(
             "magic_formula",
             syms,
@@ -95,6 +90,25 @@ class MagicFormula:
             ["forces", "jac"],
             options,
         )
+        # With jit, a map over a fixed chunk of points is compiled as one C function (the loop
+        # inside C is 1.7x faster than CasADi mapping a compiled scalar Function); batches are
+        # cut into chunks and the remainder goes through the virtual machine.
+        self._compiled: dict[str, ca.Function] = {}
+        if jit:
+            for which, base in (("f", self.function), ("j", self.jacobian_function)):
+                args = [ca.MX.sym(name, 1, _CHUNK) for name in INPUT_NAMES]
+                self._compiled[which] = ca.Function(
+                    f"{base.name()}_chunk",
+                    args,
+                    base.map(_CHUNK)(*args),
+                    {
+                        "jit": True,
+                        "compiler": "shell",
+                        "jit_cleanup": True,
+                        "jit_temp_suffix": True,
+                        "jit_options": {"flags": ["-O2", "-fno-math-errno"], "verbose": False},
+                    },
+                )
         self._mapped: dict[tuple[str, int], ca.Function] = {}
 
     @classmethod
@@ -180,16 +194,34 @@ class MagicFormula:
         reads the inputs and writes the outputs in place.
         """
         n = max(int(arrays[0].size), 1)
-        mapped = self._map(which, n)
         inputs = [np.ascontiguousarray(a, dtype=float).reshape(n) for a in arrays]
-        results = [np.empty(rows * n) for rows in out_rows]
-        buffer, trigger = mapped.buffer()
-        for i, a in enumerate(inputs):
-            buffer.set_arg(i, memoryview(a))
-        for i, r in enumerate(results):
-            buffer.set_res(i, memoryview(r))
-        trigger()
-        return results
+        results = [np.empty((n, rows)) for rows in out_rows]  # row-major: point by point
+        done = 0
+        compiled = self._compiled.get(which)
+        if compiled is not None and n >= _CHUNK:
+            full = n - n % _CHUNK
+            self._run(compiled, [a[:full] for a in inputs], [r[:full] for r in results], _CHUNK)
+            done = full
+        if done < n:
+            self._run(
+                self._map(which, n - done),
+                [a[done:] for a in inputs],
+                [r[done:] for r in results],
+                n - done,
+            )
+        return [r.reshape(-1) for r in results]
+
+    @staticmethod
+    def _run(function: ca.Function, inputs, results, chunk: int) -> None:
+        """Call ``function`` (mapped over ``chunk`` points) on consecutive chunks, in place."""
+        buffer, trigger = function.buffer()  # keep ``buffer`` alive while ``trigger`` runs
+        for start in range(0, len(inputs[0]), chunk):
+            stop = start + chunk
+            for i, a in enumerate(inputs):
+                buffer.set_arg(i, memoryview(a[start:stop].reshape(-1)))
+            for i, r in enumerate(results):
+                buffer.set_res(i, memoryview(r[start:stop].reshape(-1)))
+            trigger()
 
     def summary(self) -> str:
         """A few lines describing the tire: version, size, friction and stiffness at FNOMIN."""

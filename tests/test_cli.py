@@ -1,0 +1,41 @@
+"""The command line: outputs, exit status and one-line errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from campaigns.cli import main
+
+SLICK = (
+    Path(__file__).resolve().parents[1] / "fullmodel" / "data" / "tires" / "chicane_f3_slick.tir"
+)
+
+
+def test_tire_show_prints_a_summary_and_writes_a_png(tmp_path, capsys):
+    assert main(["tire", "show", str(SLICK), "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "MF version     5.2" in out and "FNOMIN         2500.0 N" in out
+    png = tmp_path / "chicane_f3_slick_curves.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bad_tire_file_is_one_line_and_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.tir"
+    bad.write_text("[MODEL]\nFITTYP = 61\nLONGVL = abc\n")
+    assert main(["tire", "show", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert err.startswith("chicane: error: ") and "LONGVL = 'abc' is not a number" in err
+
+
+def test_demo_runs_on_defaults(tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "tire_curves.png").is_file()
+    assert "done" in capsys.readouterr().out
+
+
+def test_vehicle_show_and_design_list(capsys):
+    assert main(["vehicle", "show"]) == 0
+    assert "geometry.cog_to_front_axle" in capsys.readouterr().out
+    assert main(["design", "list"]) == 0
+    assert "spring_stiffness_rear" in capsys.readouterr().out
