@@ -144,6 +144,8 @@ def test_truncated_real_file_names_a_missing_key(tmp_path):
         (dict(fz=-5.0), r"fz\[0\] = -5 N"),
         (dict(fz=3000.0, slip_angle=[0.0, float("nan")]), r"slip_angle\[1\] = nan"),
         (dict(fz=3000.0, vx=float("inf")), r"vx\[0\] = inf"),
+        (dict(fz=[3000.0, 3100.0], slip_angle=[0.0, 0.1, 0.2]), "shapes that broadcast"),
+        (dict(fz="heavy"), "must be numbers"),
     ],
 )
 def test_bad_operating_points_raise_input_errors(tmp_path, inputs, expected):

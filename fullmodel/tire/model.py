@@ -135,9 +135,16 @@ class MagicFormula:
 
     @staticmethod
     def _inputs(fz, slip_ratio, slip_angle, camber, vx) -> tuple[np.ndarray, ...]:
-        arrays = np.broadcast_arrays(
-            *[np.asarray(a, dtype=float) for a in (fz, slip_ratio, slip_angle, camber, vx)]
-        )
+        try:
+            arrays = np.broadcast_arrays(
+                *[np.asarray(a, dtype=float) for a in (fz, slip_ratio, slip_angle, camber, vx)]
+            )
+        except ValueError as exc:
+            shapes = [np.shape(a) for a in (fz, slip_ratio, slip_angle, camber, vx)]
+            raise TireInputError(
+                f"tire inputs {', '.join(INPUT_NAMES)} must be numbers of shapes that "
+                f"broadcast together, got shapes {shapes} ({exc})"
+            ) from None
         for name, a in zip(INPUT_NAMES, arrays, strict=True):
             bad = ~np.isfinite(a)
             if bad.any():
