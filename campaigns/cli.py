@@ -61,6 +61,42 @@ def _design_list(args) -> int:
     return 0
 
 
+def _parse_sets(items) -> dict:
+    from fullmodel.errors import VehicleError
+
+    design = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise VehicleError(f"--set {item!r}: expected name=value, e.g. --set gear_ratio=8.5")
+        try:
+            design[name.strip()] = float(value)
+        except ValueError:
+            design[name.strip()] = value.strip()
+    return design
+
+
+def _simulate(args) -> int:
+    from campaigns.figures import simulation_png
+    from fullmodel import apply_design, load_vehicle, simulate
+
+    vehicle = apply_design(load_vehicle(args.vehicle), _parse_sets(args.set))
+    print(f"simulating {args.maneuver} with {vehicle.name} ...", flush=True)
+    df = simulate(vehicle, args.maneuver, dt=args.dt)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv = out / f"{args.maneuver}.csv"
+    df.to_csv(csv, index=False)
+    png = simulation_png(df, out / f"{args.maneuver}.png")
+    last = df.iloc[-1]
+    print(
+        f"t = {last.t:.2f} s: vx {last.vx:.2f} m/s, yaw rate {last.yaw_rate:.4f} rad/s, "
+        f"roll {last.roll:.4f} rad"
+    )
+    print(f"wrote {csv} ({len(df)} rows, {len(df.columns)} columns) and {png}")
+    return 0
+
+
 def _demo(args) -> int:
     """The most complete job the package has: the preset car, its tire and its design box."""
     from campaigns.figures import tire_curves_png
@@ -120,6 +156,17 @@ def _parser() -> argparse.ArgumentParser:
         dest="design_command", required=True
     )
     design.add_parser("list", help="list design variables").set_defaults(func=_design_list)
+
+    sim = sub.add_parser("simulate", help="open-loop manoeuvre of the 14-DOF model")
+    sim.add_argument(
+        "maneuver",
+        choices=["step_steer", "swept_sine", "acceleration", "braking", "constant_radius", "bump"],
+    )
+    sim.add_argument("--vehicle", default="yu2018-f3-electric", help="preset name or TOML file")
+    sim.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
+    sim.add_argument("--dt", type=float, default=0.01, help="output step [s]")
+    sim.add_argument("--out", default=".", help="folder for the CSV and PNG")
+    sim.set_defaults(func=_simulate)
 
     demo = sub.add_parser("demo", help="run the main job on built-in defaults")
     demo.add_argument("--out", default="demo-output", help="output folder")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["tire_curves_png"]
+__all__ = ["tire_curves_png", "simulation_png"]
 
 
 def tire_curves_png(tire, path: Path, *, vx: float = 20.0) -> Path:
@@ -34,5 +34,35 @@ def tire_curves_png(tire, path: Path, *, vx: float = 20.0) -> Path:
     fig.suptitle(f"{Path(tire.parameters.source).name}  (MF {tire.version}, vx = {vx:g} m/s)")
     path = Path(path)
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def simulation_png(df, path: Path) -> Path:
+    """Main signals of a manoeuvre: speed, yaw rate and steer, roll and pitch, normal loads."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True, constrained_layout=True)
+    t = df["t"]
+    axes[0, 0].plot(t, df["vx"], label="vx")
+    axes[0, 0].plot(t, df["vy"], label="vy")
+    axes[0, 0].set(ylabel="speed [m/s]")
+    axes[0, 1].plot(t, df["yaw_rate"], label="yaw rate [rad/s]")
+    axes[0, 1].plot(t, df["steer"], label="steering input [rad]")
+    axes[1, 0].plot(t, np.degrees(df["roll"]), label="roll")
+    axes[1, 0].plot(t, np.degrees(df["pitch"]), label="pitch (nose down +)")
+    axes[1, 0].set(ylabel="angle [deg]", xlabel="t [s]")
+    for c in ("fr", "fl", "rr", "rl"):
+        axes[1, 1].plot(t, df[f"fz_{c}"], label=f"Fz {c}")
+    axes[1, 1].set(ylabel="normal load [N]", xlabel="t [s]")
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"14-DOF model: {df.attrs.get('maneuver', '')}")
+    path = Path(path)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

@@ -27,3 +27,19 @@ __all__ = [
     "UnknownNameError",
     "VehicleError",
 ]
+
+from fullmodel.model import CONTROL_NAMES, SIGNAL_NAMES, STATE_NAMES, VehicleModel  # noqa: E402
+from fullmodel.powertrain import powertrain_mass  # noqa: E402
+from fullmodel.simulation import MANEUVERS, Maneuver, simulate, static_equilibrium  # noqa: E402
+
+__all__ += [
+    "VehicleModel",
+    "STATE_NAMES",
+    "CONTROL_NAMES",
+    "SIGNAL_NAMES",
+    "powertrain_mass",
+    "simulate",
+    "static_equilibrium",
+    "MANEUVERS",
+    "Maneuver",
+]

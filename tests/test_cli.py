@@ -39,3 +39,18 @@ def test_vehicle_show_and_design_list(capsys):
     assert "geometry.cog_to_front_axle" in capsys.readouterr().out
     assert main(["design", "list"]) == 0
     assert "spring_stiffness_rear" in capsys.readouterr().out
+
+
+def test_simulate_writes_csv_and_png(tmp_path, capsys):
+    assert main(["simulate", "step_steer", "--out", str(tmp_path), "--dt", "0.02"]) == 0
+    csv = tmp_path / "step_steer.csv"
+    header = csv.read_text().splitlines()[0].split(",")
+    for col in ("t", "vx", "vy", "yaw_rate", "roll", "pitch", "fz_fr", "fz_fl", "fz_rr", "fz_rl"):
+        assert col in header
+    assert (tmp_path / "step_steer.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_simulate_bad_design_value_is_one_line(capsys):
+    assert main(["simulate", "bump", "--set", "spring_stiffness_front=-5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "spring_stiffness_front" in err

@@ -166,7 +166,7 @@ def magic_formula_expressions(
     Vsx = -kappa * avx
     Vsy = ca.tan(alpha) * avx
     Vs = ca.sqrt(Vsx**2 + Vsy**2 + reg.eps_sqrt**2)
-    Vc = ca.sqrt(vx**2 + Vsy**2)
+    Vc = ca.sqrt(vx**2 + Vsy**2 + reg.eps_v**2)  # eps_v keeps d(Vc) finite at standstill
     cos_alpha_prime = vx / (Vc + reg.eps_v)  # cos(acos(Vcx/Vc')) (4.E6), written directly
     LMUX = c["LMUX"] / (1.0 + c["LMUV"] * Vs / V0)
     LMUY = c["LMUY"] / (1.0 + c["LMUV"] * Vs / V0)

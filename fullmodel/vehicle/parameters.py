@@ -200,7 +200,9 @@ class MotorAndGearbox:
     """Mass-model constants of eq. (58) shared by all motors and gearboxes (Table I).
 
     motor_mass_factor rho_m; gear_fill_factor psi; gear_density rho_g; surface_durability K;
-    gearbox_mass_correction rho_gc; the units are the paper's (see the powertrain mass model).
+    gearbox_mass_correction rho_gc, as printed in Table I; gearbox_mass_coefficient c_g
+    [kg/(N m)], the group 500 psi rho_gc rho_g pi / K that reproduces Table II (the printed
+    rho_g and K do not; see :mod:`fullmodel.powertrain` for the unit reading).
     """
 
     motor_mass_factor: float
@@ -208,6 +210,7 @@ class MotorAndGearbox:
     gear_density: float
     surface_durability: float
     gearbox_mass_correction: float
+    gearbox_mass_coefficient: float
 
     def __post_init__(self):
         _check_positive(self, *(f.name for f in fields(self)))

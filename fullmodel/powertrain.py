@@ -1,0 +1,89 @@
+"""Electric powertrain: torque envelope (eqs. 9-11) and mass model (eqs. 57-58).
+
+Every function works on floats and on CasADi symbols alike (plain arithmetic and ``casadi``
+operators), so the same code serves numbers and the NLP.
+
+Unit reading of eq. (58)
+------------------------
+The motor mass m_d = rho_m (P_max / n_b)^(3/4) reproduces Table II only with SI units inside
+the bracket: P_max in W and the base speed in rad/s, i.e. m_d = rho_m T_b^(3/4) with
+T_b = P_max / omega_b the motor's peak torque in N m (rho_m = 0.2845 of Table I). Each of the
+four motors has P_max / 4 of the car's 165 kW (four uniform motors, section V; per axle pair
+P_axle / 2, eq. 68); m_p of Table II is the mass of all four motors and gearboxes.
+
+The gearbox term m_g = (500 T_in / K) psi rho_gc rho_g pi (1 + 1/i_g + i_g + i_g^2), with
+T_in = T_b the input-shaft torque in N m, has the right form: with the first term fixed as
+above, Table II's two rows fix the group c_g = 500 psi rho_gc rho_g pi / K to
+1.1619e-3 kg/(N m) and both rows are then reproduced within 0.03%. The printed Table I
+values (rho_g = 78550 kg/m^3, K = 8,920,000 N/mm^2) give 30.15 kg/(N m) in SI, 25,947 times
+more, and no reading of their units (N/mm^2 or Pa, kg/m^3 or kg/mm^3, N m or N mm) closes
+that gap; at least one of the two printed numbers is wrong. The preset therefore carries
+c_g as a derived value (``gearbox_mass_coefficient``) next to the printed constants.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+
+__all__ = [
+    "RPM_TO_RAD_S",
+    "motor_peak_torque",
+    "motor_torque_limit",
+    "motor_mass",
+    "gearbox_mass",
+    "corner_powertrain_mass",
+    "powertrain_mass",
+]
+
+RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+
+
+def motor_peak_torque(power_kw, base_speed_rpm):
+    """T_b = 9550 P_max / n_b [N m] (eq. 11 below base speed): P in kW, n_b in rpm."""
+    return 1000.0 * power_kw / (base_speed_rpm * RPM_TO_RAD_S)
+
+
+def motor_torque_limit(motor_speed_rpm, power_kw, base_speed_rpm, *, smoothing_rpm=50.0):
+    """Envelope T_max(N_m) of eq. (11) at the motor shaft [N m].
+
+    Constant T_b up to n_b, constant power above. The corner at n_b is rounded over
+    ``smoothing_rpm`` (a smooth maximum of |N_m| and n_b) so that the NLP sees a differentiable
+    constraint; the constant-power branch is exact above n_b + smoothing_rpm.
+    """
+    n = motor_speed_rpm
+    n_abs = ca.sqrt(n * n + 1.0)
+    d = n_abs - base_speed_rpm
+    n_eff = base_speed_rpm + 0.5 * (d + ca.sqrt(d * d + smoothing_rpm**2))
+    return 1000.0 * power_kw / (n_eff * RPM_TO_RAD_S)
+
+
+def motor_mass(power_kw, base_speed_rpm, motor_mass_factor):
+    """m_d = rho_m (P_max[W] / omega_b[rad/s])^(3/4) [kg] (eq. 58, see the unit reading)."""
+    return motor_mass_factor * motor_peak_torque(power_kw, base_speed_rpm) ** 0.75
+
+
+def gearbox_mass(power_kw, base_speed_rpm, gear_ratio, coefficient):
+    """m_g = c_g T_in (1 + 1/i_g + i_g + i_g^2) [kg] with T_in the motor peak torque (eq. 58)."""
+    i = gear_ratio
+    return coefficient * motor_peak_torque(power_kw, base_speed_rpm) * (1.0 + 1.0 / i + i + i * i)
+
+
+def corner_powertrain_mass(power_kw, base_speed_rpm, gear_ratio, components):
+    """Mass of one motor and its gearbox [kg]; ``power_kw`` is that motor's P_max."""
+    return motor_mass(power_kw, base_speed_rpm, components.motor_mass_factor) + gearbox_mass(
+        power_kw, base_speed_rpm, gear_ratio, components.gearbox_mass_coefficient
+    )
+
+
+def powertrain_mass(vehicle) -> float:
+    """m_p of Table II: the four motors and gearboxes of ``vehicle`` [kg]."""
+    pt = vehicle.powertrain
+    front = corner_powertrain_mass(
+        pt.power_front_kw / 2, pt.front.base_speed_rpm, pt.front.gear_ratio, pt.components
+    )
+    rear = corner_powertrain_mass(
+        pt.power_rear_kw / 2, pt.rear.base_speed_rpm, pt.rear.gear_ratio, pt.components
+    )
+    return float(2 * front + 2 * rear)
