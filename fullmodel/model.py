@@ -81,6 +81,7 @@ _PER_CORNER = (
     "motor_speed_rpm",
     "motor_torque",
     "motor_torque_limit",
+    "motor_speed_limit_rpm",
     "wheel_vx",
 )
 SIGNAL_NAMES = tuple(f"{s}_{c}" for s in _PER_CORNER for c in CORNERS) + (
@@ -416,6 +417,9 @@ class VehicleModel:
             sig["motor_torque"][i] = torque[i] / ig
             sig["motor_torque_limit"][i] = powertrain.motor_torque_limit(
                 n_motor, motor_power[i], q["base_speed_rpm"][a]
+            )
+            sig["motor_speed_limit_rpm"][i] = powertrain.motor_speed_limit(
+                q["base_speed_rpm"][a], q["cpsr"][a]
             )
             for key, val in (
                 ("fz", fz),

@@ -31,6 +31,7 @@ __all__ = [
     "RPM_TO_RAD_S",
     "motor_peak_torque",
     "motor_torque_limit",
+    "motor_speed_limit",
     "motor_mass",
     "gearbox_mass",
     "corner_powertrain_mass",
@@ -57,6 +58,11 @@ def motor_torque_limit(motor_speed_rpm, power_kw, base_speed_rpm, *, smoothing_r
     d = n_abs - base_speed_rpm
     n_eff = base_speed_rpm + 0.5 * (d + ca.sqrt(d * d + smoothing_rpm**2))
     return 1000.0 * power_kw / (n_eff * RPM_TO_RAD_S)
+
+
+def motor_speed_limit(base_speed_rpm, cpsr):
+    """N_max = n_b beta [rpm] (eq. 9): the top of the constant-power range."""
+    return base_speed_rpm * cpsr
 
 
 def motor_mass(power_kw, base_speed_rpm, motor_mass_factor):

@@ -207,6 +207,8 @@ def test_full_power_acceleration_uses_the_envelope(model):
     late = df.iloc[-1]
     power = sum(late[f"torque_{c}"] * late[f"omega_{c}"] for c in CORNERS)
     assert power == pytest.approx(165e3, rel=0.02)  # above base speed: P_max at the wheels
+    assert late["motor_speed_limit_rpm_fr"] == pytest.approx(6195.0 * 3.92, rel=1e-12)  # eq. 9
+    assert late["motor_speed_rpm_fr"] < late["motor_speed_limit_rpm_fr"]
 
 
 def test_bad_inputs_name_the_field(car, model):
