@@ -43,3 +43,9 @@ __all__ += [
     "MANEUVERS",
     "Maneuver",
 ]
+
+from fullmodel.laptime import LapTimeProblem, LapTimeResult  # noqa: E402
+from fullmodel.qss import qss_lap  # noqa: E402
+from fullmodel.track import Track, load_track  # noqa: E402
+
+__all__ += ["LapTimeProblem", "LapTimeResult", "qss_lap", "Track", "load_track"]

@@ -492,6 +492,25 @@ class VehicleModel:
             wy,
             zdot,
         )
+        # implicit form for the NLP: the generalised accelerations a are given and Lagrange's
+        # equations M(q) a + C(q, dq) - Q = 0 are returned as a residual (no symbolic solve)
+        acc = ca.SX.sym("a", chassis.N_Q)
+        mass_terms = ca.Function("mass_terms", [s.q, s.dq, p_sym], [M, C])
+        M_v, C_v = mass_terms(qv, dqv, p_sym)
+        residual = ca.mtimes(M_v, acc) + C_v - ca.substitute(Q, road, ca.DM.zeros(8))
+        xdot_implicit = ca.vertcat(
+            acc[0] + wy * vy,
+            acc[1] - wy * vx,
+            acc[2:14],
+            xdot[14:],
+        )
+        self.f_implicit = ca.Function(
+            "f_implicit",
+            [x, u, p_sym, acc],
+            [ca.substitute(xdot_implicit, road, ca.DM.zeros(8)), residual],
+            ["x", "u", "p", "a"],
+            ["xdot", "residual"],
+        )
         self.f_road = ca.Function(
             "f_road", [x, u, p_sym, road], [xdot], ["x", "u", "p", "road"], ["xdot"]
         )

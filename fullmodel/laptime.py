@@ -1,0 +1,580 @@
+"""The 14-DOF minimum-lap-time problem: direct transcription, IPOPT, result objects.
+
+Formulation (sections II and IV of the paper, with the choices of OCP_NOTES):
+
+* independent variable: arc length s along the centre line (not time as in the paper): the
+  track is then a fixed mesh, lap time is the integral of dt/ds = (1 - n C) / (vx cos chi - vy
+  sin chi) (eqs. 52-56), and design changes never move the mesh;
+* states: the 21 dynamic states of :class:`~fullmodel.model.VehicleModel` (global X, Y, yaw are
+  replaced by) the lateral offset n and heading error chi of the curvilinear frame (eq. 7);
+* controls: steering input and four wheel torques (eq. 8);
+* path constraints: motor torque envelope (eq. 11) for driving torque, brake torque bound,
+  motor speed <= N_max (eq. 9-10), total power <= P_max, normal loads >= ``fz_min`` and slip
+  ratio and slip angle within +-0.2 and +-0.25 (eq. 12; never active at the optimum, but they
+  keep IPOPT off the far side of the tire peak: OCP_NOTES), track limits with the car's half
+  width;
+* closed tracks: periodic states; open tracks: a given start state;
+* scaling: every variable as x = x_ref + scale * xi with nominal references and scales, every
+  defect by its state's scale, path constraints normalised;
+* schemes: ``"trapezoidal"`` (the paper's eqs. 60-64) and ``"hermite-simpson"`` (separated
+  form, midpoint states and controls), one SX Function per interval ``map``-ped in an MX graph.
+
+Design variables are NLP parameters: a new design is a new parameter vector (``solve``); their
+multipliers give the lap-time gradient (envelope theorem); ``refine`` frees them as bounded
+decision variables (the paper's simultaneous design and control, y of eq. 59).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pandas as pd
+
+from fullmodel.errors import ChicaneError, UnknownNameError, close_matches_hint
+from fullmodel.model import CONTROL_NAMES, SIGNAL_NAMES, STATE_NAMES, VehicleModel
+from fullmodel.qss import qss_lap
+from fullmodel.simulation import static_equilibrium
+from fullmodel.track import Track, load_track
+from fullmodel.vehicle import CATALOGUE, Vehicle
+
+__all__ = ["LapTimeProblem", "LapTimeResult", "SCHEMES", "ProblemError"]
+
+SCHEMES = ("hermite-simpson", "trapezoidal")
+CORNERS = ("fr", "fl", "rr", "rl")
+
+
+class ProblemError(ChicaneError, ValueError):
+    """Bad arguments to the lap-time problem."""
+
+
+# dynamic states kept from the model (X, Y, yaw dropped) and the curvilinear ones
+_DYN = [i for i, n in enumerate(STATE_NAMES) if n not in ("X", "Y", "yaw")]
+OCP_STATES = tuple(STATE_NAMES[i] for i in _DYN) + ("n", "chi")
+_SCALE = dict(
+    vx=40.0,
+    vy=2.0,
+    vz=0.2,
+    roll_rate=0.5,
+    pitch_rate=0.5,
+    yaw_rate=1.0,
+    Z=0.02,
+    roll=0.02,
+    pitch=0.02,
+    n=4.0,
+    chi=0.2,
+) | {f"zdot_{c}": 0.3 for c in CORNERS} | {f"omega_{c}": 150.0 for c in CORNERS} | {f"z_{c}": 0.01 for c in CORNERS}
+_USCALE = dict(steer=0.5) | {f"torque_{c}": 800.0 for c in CORNERS}
+# generalised accelerations [X'', Y'', Z'', roll'', pitch'', yaw'', z_i'', omega_i'] and the
+# generalised forces that scale their residuals
+_ASCALE = np.array([10.0, 10.0, 2.0, 5.0, 5.0, 2.0] + [20.0] * 4 + [100.0] * 4)
+_RSCALE = np.array([5000.0, 5000.0, 1000.0, 500.0, 1000.0, 1000.0] + [500.0] * 4 + [300.0] * 4)
+
+
+@dataclass
+class LapTimeResult:
+    """One solve. ``trajectory`` holds s, t, states, controls and derived signals on the mesh."""
+
+    success: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    build_time_s: float
+    lap_time_s: float
+    gradient: dict
+    design: dict
+    trajectory: pd.DataFrame
+    n_nodes: int
+    scheme: str
+    track: str
+    free: tuple = ()
+    raw: dict = field(default_factory=dict, repr=False)
+
+    def to_dict(self) -> dict:
+        return dict(
+            lap_time_s=self.lap_time_s,
+            success=self.success,
+            status=self.status,
+            iterations=self.iterations,
+            solve_time_s=self.solve_time_s,
+            build_time_s=self.build_time_s,
+            n_nodes=self.n_nodes,
+            design=self.design,
+            gradient=self.gradient,
+            scheme=self.scheme,
+            track=self.track,
+            free=list(self.free),
+        )
+
+    def save(self, stem: str | Path) -> tuple[Path, Path]:
+        """Write ``stem.parquet`` (trajectory) and ``stem.json`` (everything else)."""
+        stem = Path(stem)
+        pq, js = stem.with_suffix(".parquet"), stem.with_suffix(".json")
+        self.trajectory.to_parquet(pq, index=False)
+        js.write_text(json.dumps(self.to_dict(), indent=2))
+        return pq, js
+
+    @classmethod
+    def load(cls, stem: str | Path) -> LapTimeResult:
+        stem = Path(stem)
+        meta = json.loads(stem.with_suffix(".json").read_text())
+        traj = pd.read_parquet(stem.with_suffix(".parquet"))
+        return cls(
+            success=meta["success"],
+            status=meta["status"],
+            iterations=meta["iterations"],
+            solve_time_s=meta["solve_time_s"],
+            build_time_s=meta["build_time_s"],
+            lap_time_s=meta["lap_time_s"],
+            gradient=meta["gradient"],
+            design=meta["design"],
+            trajectory=traj,
+            n_nodes=meta["n_nodes"],
+            scheme=meta["scheme"],
+            track=meta["track"],
+            free=tuple(meta.get("free", ())),
+        )
+
+
+class LapTimeProblem:
+    """Minimum-lap-time problem of ``vehicle`` on ``track``, built once, solved many times.
+
+    Parameters: ``design_variables`` (catalogue names that become NLP parameters), ``spacing``
+    [m] (mesh), ``scheme`` (one of :data:`SCHEMES`), ``start_state`` (open tracks: a dict of
+    state values, default a standing start), ``hessian`` ("exact" or "limited-memory"),
+    ``jacobian`` ("exact" or "finite-difference": the paper's method), ``tol`` (IPOPT),
+    ``max_iter``, ``max_wall_time`` [s].
+    """
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        track: Track | str,
+        *,
+        design_variables=(),
+        spacing: float = 10.0,
+        scheme: str = "hermite-simpson",
+        start_state: dict | None = None,
+        hessian: str = "exact",
+        jacobian: str = "exact",
+        tol: float = 1e-6,
+        max_iter: int = 1500,
+        max_wall_time: float = 600.0,
+        fz_min: float = 50.0,
+        slip_ratio_max: float = 0.2,
+        slip_angle_max: float = 0.25,
+        brake_torque_max: float = 2000.0,
+        print_level: int = 0,
+        jit: bool = False,
+        jit_flags=("-O1",),
+    ):
+        if scheme not in SCHEMES:
+            raise ProblemError(f"scheme = {scheme!r}; expected one of {', '.join(SCHEMES)}")
+        if hessian not in ("exact", "limited-memory"):
+            raise ProblemError(f"hessian = {hessian!r}; expected 'exact' or 'limited-memory'")
+        if jacobian not in ("exact", "finite-difference"):
+            raise ProblemError(f"jacobian = {jacobian!r}; expected 'exact' or 'finite-difference'")
+        if not spacing > 0:
+            raise ProblemError(f"spacing = {spacing!r} m: must be > 0")
+        for name in design_variables:
+            if name not in CATALOGUE:
+                raise UnknownNameError(
+                    f"unknown design variable {name!r}; {close_matches_hint(name, CATALOGUE)}"
+                )
+        t0 = time.perf_counter()
+        self.vehicle = vehicle
+        self.track = track if isinstance(track, Track) else load_track(track)
+        self.scheme = scheme
+        self.spacing = spacing
+        self.design_variables = tuple(design_variables)
+        self.model = VehicleModel(vehicle, self.design_variables)
+        self.options = dict(
+            hessian=hessian,
+            jacobian=jacobian,
+            tol=tol,
+            max_iter=max_iter,
+            max_wall_time=max_wall_time,
+            print_level=print_level,
+            jit=jit,
+            jit_flags=list(jit_flags),
+        )
+        self.limits = dict(
+            fz_min=fz_min,
+            slip_ratio_max=slip_ratio_max,
+            slip_angle_max=slip_angle_max,
+            brake_torque_max=brake_torque_max,
+        )
+        self.s = self.track.mesh(spacing)
+        self.n_intervals = len(self.s) - 1
+        self.start_state = start_state
+        eq = static_equilibrium(self.model, 30.0)
+        self._ref = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
+        for name in ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate") + tuple(f"zdot_{c}" for c in CORNERS) + tuple(f"omega_{c}" for c in CORNERS):
+            self._ref[OCP_STATES.index(name)] = 0.0
+        self._xs = np.array([_SCALE[n] for n in OCP_STATES])
+        self._us = np.array([_USCALE[n] for n in CONTROL_NAMES])
+        self._build_node_function()
+        self._solvers: dict[tuple, tuple] = {}
+        self._solver_for(())  # the solve() NLP, built once
+        self.build_time_s = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ node function
+    def _build_node_function(self) -> None:
+        m = self.model
+        nx, nu = len(OCP_STATES), len(CONTROL_NAMES)
+        xi = ca.SX.sym("xi", nx)
+        ui = ca.SX.sym("ui", nu)
+        ai = ca.SX.sym("ai", len(_ASCALE))  # scaled generalised accelerations (implicit form)
+        p = ca.SX.sym("p", len(self.design_variables))
+        kappa = ca.SX.sym("kappa")
+        x = self._ref + self._xs * xi
+        u = self._us * ui
+        full = ca.SX.zeros(len(STATE_NAMES))
+        for k, i in enumerate(_DYN):
+            full[i] = x[k]
+        xdot_full, residual = m.f_implicit(full, u, p, _ASCALE * ai)
+        residual = residual / _RSCALE
+        sig = m.signals(full, u, p)
+        n, chi = x[nx - 2], x[nx - 1]
+        vx, vy, wz = full[0], full[1], full[5]
+        sdot = (vx * ca.cos(chi) - vy * ca.sin(chi)) / (1 - n * kappa)
+        xdot = ca.vertcat(*[xdot_full[i] for i in _DYN], vx * ca.sin(chi) + vy * ca.cos(chi), wz - kappa * sdot)
+        dxds = xdot / sdot / self._xs  # scaled derivative w.r.t. s
+        dtds = 1.0 / sdot
+
+        def s_(name):
+            return sig[SIGNAL_NAMES.index(name)]
+
+        lim = self.limits
+        g = []
+        for c in CORNERS:
+            g.append((s_(f"slip_ratio_{c}")) / lim["slip_ratio_max"])  # in [-1, 1]
+            g.append((s_(f"slip_angle_{c}")) / lim["slip_angle_max"])
+        for c in CORNERS:
+            g.append((s_(f"fz_{c}") - lim["fz_min"]) / 1000.0)  # >= 0
+        for i, c in enumerate(CORNERS):
+            ig = m.gear_ratio(i, p)
+            g.append((s_(f"motor_torque_limit_{c}") * ig - u[1 + i]) / 800.0)  # >= 0
+            g.append((s_(f"motor_speed_limit_rpm_{c}") - s_(f"motor_speed_rpm_{c}")) / 1000.0)  # >= 0
+        power = sum(u[1 + i] * full[10 + i] for i in range(4))
+        p_max = 1000.0 * (self.vehicle.powertrain.total_power_kw)
+        g.append((p_max - power) / p_max)  # >= 0
+        self._g_bounds = (
+            [-1.0, -1.0] * 4 + [0.0] * 4 + [0.0] * 8 + [0.0],
+            [1.0, 1.0] * 4 + [ca.inf] * 4 + [ca.inf] * 8 + [ca.inf],
+        )
+        self.node = ca.Function(
+            "node",
+            [xi, ui, ai, p, kappa],
+            [dxds, dtds, ca.vertcat(*g, residual)],
+            ["xi", "ui", "ai", "p", "kappa"],
+            ["dxds", "dtds", "g"],
+            {"cse": True},
+        )
+        self._g_bounds = (
+            self._g_bounds[0] + [0.0] * len(_ASCALE),
+            self._g_bounds[1] + [0.0] * len(_ASCALE),
+        )
+        self.node_signals = ca.Function("node_signals", [xi, ui, p], [ca.vertcat(x, u, sig)])
+        # accelerations of a state (for guesses): a from the explicit model
+        self._accel = ca.Function("accel", [xi, ui, p], [self._accelerations(m, full, u, p) / _ASCALE])
+
+    @staticmethod
+    def _accelerations(m, full, u, p):
+        xd = m.f(full, u, p)
+        return ca.vertcat(xd[0] - full[5] * full[1], xd[1] + full[5] * full[0], xd[2:14])
+
+    # ------------------------------------------------------------------ NLP
+    def _solver_for(self, free: tuple):
+        key = (free, self.options["hessian"], self.options["jacobian"])
+        if key in self._solvers:
+            return self._solvers[key]
+        nx, nu, N = len(OCP_STATES), len(CONTROL_NAMES), self.n_intervals
+        hs = self.scheme == "hermite-simpson"
+        closed = self.track.closed
+        s = self.s
+        h = np.diff(s)
+        n_nodes = N if closed else N + 1  # closed: node N is node 0
+        X = ca.MX.sym("X", nx, n_nodes)
+        U = ca.MX.sym("U", nu, n_nodes)
+        na = len(_ASCALE)
+        A = ca.MX.sym("A", na, n_nodes)
+        XM = ca.MX.sym("XM", nx, N) if hs else None
+        UM = ca.MX.sym("UM", nu, N) if hs else None
+        AM = ca.MX.sym("AM", na, N) if hs else None
+        n_p = len(self.design_variables)
+        free_idx = [self.design_variables.index(f) for f in free]
+        P_par = ca.MX.sym("P", n_p)
+        P_free = ca.MX.sym("Pfree", len(free))
+        P = ca.vertcat(*[P_free[free_idx.index(i)] if i in free_idx else P_par[i] for i in range(n_p)]) if n_p else ca.MX(0, 1)
+        kap_nodes = self.track.curvature_at(s)
+        kap_mid = self.track.curvature_at(0.5 * (s[:-1] + s[1:]))
+        node_map = self.node.map(n_nodes, "serial")
+        F, DT, G = node_map(X, U, A, P, kap_nodes[:n_nodes].reshape(1, -1))
+        idx_next = list(range(1, N)) + ([0] if closed else [N])
+        X_k, X_k1 = X[:, :N], X[:, idx_next]
+        F_k, F_k1 = F[:, :N], F[:, idx_next]
+        DT_k, DT_k1 = DT[:, :N], DT[:, idx_next]
+        H = ca.DM(h).T
+        defects = []
+        if hs:
+            mid_map = self.node.map(N, "serial")
+            FM, DTM, GM = mid_map(XM, UM, AM, P, kap_mid.reshape(1, -1))
+            defects.append(XM - 0.5 * (X_k + X_k1) - (F_k - F_k1) * ca.repmat(H, nx, 1) / 8)
+            defects.append(X_k1 - X_k - (F_k + 4 * FM + F_k1) * ca.repmat(H, nx, 1) / 6)
+            lap_time = ca.sum2((DT_k + 4 * DTM + DT_k1) * H / 6)
+        else:
+            defects.append(X_k1 - X_k - (F_k + F_k1) * ca.repmat(H, nx, 1) / 2)
+            lap_time = ca.sum2((DT_k + DT_k1) * H / 2)
+        g_parts = [ca.vec(d) for d in defects] + [ca.vec(G)]
+        lbg = [np.zeros(int(d.numel())) for d in defects]
+        ubg = [np.zeros(int(d.numel())) for d in defects]
+        glo, ghi = self._g_bounds
+        n_g_nodes = G.shape[1]
+        lbg.append(np.tile(np.array(glo, dtype=float), n_g_nodes))
+        ubg.append(np.tile(np.array(ghi, dtype=float), n_g_nodes))
+        if hs:
+            g_parts.append(ca.vec(GM))
+            lbg.append(np.tile(np.array(glo, dtype=float), N))
+            ubg.append(np.tile(np.array(ghi, dtype=float), N))
+        parts = [ca.vec(X), ca.vec(U), ca.vec(A)] + (
+            [ca.vec(XM), ca.vec(UM), ca.vec(AM)] if hs else []
+        )
+        w = ca.vertcat(*parts, P_free)
+        nlp = {"x": w, "p": P_par, "f": lap_time, "g": ca.vertcat(*g_parts)}
+        opts = {
+            "ipopt.print_level": self.options["print_level"],
+            "print_time": False,
+            "ipopt.tol": self.options["tol"],
+            "ipopt.max_iter": self.options["max_iter"],
+            "ipopt.max_wall_time": self.options["max_wall_time"],
+            "ipopt.linear_solver": "mumps",
+            "ipopt.mu_strategy": "monotone",
+            "ipopt.sb": "yes",
+        }
+        if self.options.get("jit"):
+            opts.update(
+                jit=True,
+                compiler="shell",
+                jit_cleanup=True,
+                jit_temp_suffix=True,
+                jit_options={"flags": self.options.get("jit_flags", ["-O1"]), "verbose": False},
+            )
+        if self.options["hessian"] == "limited-memory":
+            opts["ipopt.hessian_approximation"] = "limited-memory"
+        solver = ca.nlpsol("laptime", "ipopt", nlp, opts)
+        layout = dict(nx=nx, nu=nu, na=na, N=N, n_nodes=n_nodes, hs=hs, n_free=len(free), lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        self._solvers[key] = (solver, layout)
+        return self._solvers[key]
+
+    # ------------------------------------------------------------------ guesses and bounds
+    def _bounds(self, layout, free, free_bounds):
+        nx, nu, n_nodes, N = layout["nx"], layout["nu"], layout["n_nodes"], layout["N"]
+        s = self.s[:n_nodes]
+        wl, wr = self.track.width_at(s)
+        half = 0.5 * max(self.vehicle.geometry.track_front, self.vehicle.geometry.track_rear) + 0.15
+        xlo = np.full((nx, n_nodes), -np.inf)
+        xhi = np.full((nx, n_nodes), np.inf)
+        i_n, i_vx = OCP_STATES.index("n"), OCP_STATES.index("vx")
+        xlo[i_n] = (-(wr - half)) / self._xs[i_n]
+        xhi[i_n] = (wl - half) / self._xs[i_n]
+        xlo[i_vx] = (0.5 - self._ref[i_vx]) / self._xs[i_vx]
+        i_chi = OCP_STATES.index("chi")
+        xlo[i_chi], xhi[i_chi] = -1.0 / self._xs[i_chi], 1.0 / self._xs[i_chi]
+        lo_steer, hi_steer = self.model.steer_range
+        ulo = np.tile(np.array([lo_steer] + [-self.limits["brake_torque_max"]] * 4)[:, None] / self._us[:, None], (1, n_nodes))
+        uhi = np.tile(np.array([hi_steer] + [np.inf] * 4)[:, None] / self._us[:, None], (1, n_nodes))
+        if not self.track.closed:
+            x0 = self._start_vector()
+            xlo[:, 0] = xhi[:, 0] = (x0 - self._ref) / self._xs
+        na = layout["na"]
+        parts_lo = [xlo.ravel(order="F"), ulo.ravel(order="F"), np.full(na * n_nodes, -np.inf)]
+        parts_hi = [xhi.ravel(order="F"), uhi.ravel(order="F"), np.full(na * n_nodes, np.inf)]
+        if layout["hs"]:
+            mid = 0.5 * (self.s[:-1] + self.s[1:])
+            wlm, wrm = self.track.width_at(mid)
+            xlom = np.full((nx, N), -np.inf)
+            xhim = np.full((nx, N), np.inf)
+            xlom[i_n] = (-(wrm - half)) / self._xs[i_n]
+            xhim[i_n] = (wlm - half) / self._xs[i_n]
+            xlom[i_vx] = (0.5 - self._ref[i_vx]) / self._xs[i_vx]
+            xlom[i_chi], xhim[i_chi] = xlo[i_chi, 0], xhi[i_chi, 0]
+            parts_lo += [xlom.ravel(order="F"), ulo[:, :1].repeat(N, axis=1).ravel(order="F"), np.full(na * N, -np.inf)]
+            parts_hi += [xhim.ravel(order="F"), uhi[:, :1].repeat(N, axis=1).ravel(order="F"), np.full(na * N, np.inf)]
+        plo = [free_bounds[f][0] for f in free]
+        phi = [free_bounds[f][1] for f in free]
+        return np.concatenate(parts_lo + [plo]), np.concatenate(parts_hi + [phi])
+
+    def _start_vector(self) -> np.ndarray:
+        eq = static_equilibrium(self.model, 0.0)
+        x = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
+        for name, value in (self.start_state or {}).items():
+            if name not in OCP_STATES:
+                raise UnknownNameError(
+                    f"start_state: unknown state {name!r}; {close_matches_hint(name, OCP_STATES)}"
+                )
+            x[OCP_STATES.index(name)] = value
+        x[OCP_STATES.index("vx")] = max(x[OCP_STATES.index("vx")], 0.5)
+        return x
+
+    def _qss_guess(self, layout, p):
+        n_nodes, N = layout["n_nodes"], layout["N"]
+        v0 = None if self.track.closed else self._start_vector()[OCP_STATES.index("vx")]
+        qss = qss_lap(self.vehicle, self.track, s=self.s, start_speed=v0)
+        speed = np.maximum(qss.speed, 1.0)
+        ax = qss.ax
+        design = dict(zip(self.design_variables, p, strict=True))
+        eq = static_equilibrium(self.model, float(np.mean(speed)), design=design)
+        base = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
+        kap = self.track.curvature_at(self.s)
+        mass = self.model.mass_summary(design)["total"]
+        radius = float(np.mean(eq.wheel_height))
+
+        def state_at(v, k):
+            x = base.copy()
+            x[OCP_STATES.index("vx")] = v
+            x[OCP_STATES.index("yaw_rate")] = v * k
+            for c in CORNERS:
+                x[OCP_STATES.index(f"omega_{c}")] = v / radius
+            return (x - self._ref) / self._xs
+
+        def control_at(k, a):
+            steer = self.model.steering_ratio * self.vehicle.geometry.wheelbase * k
+            lo, hi = self.model.steer_range
+            torque = mass * a * radius / 4
+            return np.array([np.clip(steer, 0.9 * lo, 0.9 * hi)] + [torque] * 4) / self._us
+
+        X = np.column_stack([state_at(speed[k], kap[k]) for k in range(n_nodes)])
+        U = np.column_stack([control_at(kap[k], ax[k]) for k in range(n_nodes)])
+        return self._pack(layout, X, U, p), qss
+
+    def _pack(self, layout, X, U, p, XM=None, UM=None):
+        """Decision vector from node (and midpoint) states and controls; accelerations from the
+        explicit model at each point."""
+        N = layout["N"]
+        acc = self._accel.map(X.shape[1])
+        A = np.asarray(acc(X, U, p))
+        parts = [X.ravel(order="F"), U.ravel(order="F"), A.ravel(order="F")]
+        if layout["hs"]:
+            if XM is None:
+                nxt = list(range(1, N)) + ([0] if self.track.closed else [N])
+                XM, UM = 0.5 * (X[:, :N] + X[:, nxt]), 0.5 * (U[:, :N] + U[:, nxt])
+            AM = np.asarray(self._accel.map(N)(XM, UM, p))
+            parts += [XM.ravel(order="F"), UM.ravel(order="F"), AM.ravel(order="F")]
+        return np.concatenate(parts)
+
+    def _guess_from(self, result: LapTimeResult, layout) -> np.ndarray:  # noqa: C901
+        traj = result.trajectory
+        n_nodes, N = layout["n_nodes"], layout["N"]
+        src_s = traj["s"].to_numpy()
+        length = self.track.length
+
+        def interp(col, at):
+            y = traj[col].to_numpy()
+            if self.track.closed:
+                return np.interp(np.mod(at, length), np.append(src_s, length), np.append(y, y[0]))
+            return np.interp(at, src_s, y)
+
+        def block(at):
+            X = np.array([(interp(n, at) - self._ref[i]) / self._xs[i] for i, n in enumerate(OCP_STATES)])
+            U = np.array([interp(n, at) / self._us[i] for i, n in enumerate(CONTROL_NAMES)])
+            return X, U
+
+        X, U = block(self.s[:n_nodes])
+        XM = UM = None
+        if layout["hs"]:
+            XM, UM = block(0.5 * (self.s[:-1] + self.s[1:]))
+        p = np.array([result.design[n] for n in self.design_variables]) if self.design_variables else np.zeros(0)
+        return self._pack(layout, X, U, p, XM, UM)
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, design: dict | None = None, warm_start: LapTimeResult | None = None) -> LapTimeResult:
+        """Minimum lap time for ``design`` (missing names take the vehicle's values)."""
+        return self._run(design or {}, (), {}, warm_start)
+
+    def refine(self, design: dict | None = None, free=(), bounds: dict | None = None, warm_start: LapTimeResult | None = None) -> LapTimeResult:
+        """Solve with the design variables ``free`` as bounded decision variables (eq. 59)."""
+        free = tuple(free)
+        for name in free:
+            if name not in self.design_variables:
+                raise ProblemError(
+                    f"refine: {name!r} is not a design variable of this problem "
+                    f"({', '.join(self.design_variables) or 'none'}); build the problem with it"
+                )
+        box = {}
+        for name in free:
+            var = CATALOGUE[name]
+            lo, hi = (bounds or {}).get(name, (var.low, var.high))
+            if not lo < hi:
+                raise ProblemError(f"refine bounds for {name!r}: `low < high` must hold, but got low={lo}, high={hi}")
+            box[name] = (lo, hi)
+        return self._run(design or {}, free, box, warm_start)
+
+    def _run(self, design, free, box, warm_start) -> LapTimeResult:
+        p = self.model.params(design)
+        solver, layout = self._solver_for(free)
+        lbx, ubx = self._bounds(layout, free, box)
+        if warm_start is not None:
+            w0 = self._guess_from(warm_start, layout)
+        else:
+            w0, _ = self._qss_guess(layout, p)
+        pf0 = [p[self.design_variables.index(f)] for f in free]
+        w0 = np.concatenate([w0, pf0])
+        w0 = np.clip(w0, lbx, ubx)
+        t0 = time.perf_counter()
+        sol = solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"])
+        elapsed = time.perf_counter() - t0
+        stats = solver.stats()
+        status = stats.get("return_status", "unknown")
+        success = bool(stats.get("success", False))
+        w = np.asarray(sol["x"]).ravel()
+        p_used = p.copy()
+        for k, f in enumerate(free):
+            p_used[self.design_variables.index(f)] = w[-len(free) + k]
+        lam_p = np.asarray(sol["lam_p"]).ravel()
+        gradient = {}
+        if success:
+            # envelope theorem: d(lap time)/dp = multiplier of the parameter constraint; for a
+            # freed variable the gradient is the bound multiplier (0 when interior)
+            for i, name in enumerate(self.design_variables):
+                gradient[name] = float(lam_p[i]) if name not in free else float(np.asarray(sol["lam_x"]).ravel()[-len(free) + free.index(name)])
+        traj = self._trajectory(w, layout, p_used)
+        return LapTimeResult(
+            success=success,
+            status=status,
+            iterations=int(stats.get("iter_count", -1)),
+            solve_time_s=elapsed,
+            build_time_s=self.build_time_s,
+            lap_time_s=float(sol["f"]),
+            gradient=gradient,
+            design=dict(zip(self.design_variables, map(float, p_used), strict=True)),
+            trajectory=traj,
+            n_nodes=layout["n_nodes"],
+            scheme=self.scheme,
+            track=self.track.name,
+            free=free,
+            raw=dict(x=w, lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel()),
+        )
+
+    def _trajectory(self, w, layout, p) -> pd.DataFrame:
+        nx, nu, n_nodes = layout["nx"], layout["nu"], layout["n_nodes"]
+        X = w[: nx * n_nodes].reshape(nx, n_nodes, order="F")
+        U = w[nx * n_nodes : (nx + nu) * n_nodes].reshape(nu, n_nodes, order="F")
+        out = np.asarray(self.node_signals.map(n_nodes)(X, U, p))
+        names = list(OCP_STATES) + list(CONTROL_NAMES) + list(SIGNAL_NAMES)
+        df = pd.DataFrame(out.T, columns=names)
+        s = self.s[:n_nodes]
+        df.insert(0, "s", s)
+        na = layout["na"]
+        A = w[(nx + nu) * n_nodes : (nx + nu + na) * n_nodes].reshape(na, n_nodes, order="F")
+        dt = np.asarray(self.node.map(n_nodes)(X, U, A, p, self.track.curvature_at(s).reshape(1, -1))[1]).ravel()
+        ds = np.diff(self.s)[: n_nodes]
+        dt_next = np.roll(dt, -1) if self.track.closed else np.append(dt[1:], dt[-1])
+        t = np.concatenate([[0.0], np.cumsum(0.5 * (dt + dt_next) * ds)])[:n_nodes]
+        df.insert(1, "t", t)
+        return df
+
