@@ -55,19 +55,24 @@ class ProblemError(ChicaneError, ValueError):
 # dynamic states kept from the model (X, Y, yaw dropped) and the curvilinear ones
 _DYN = [i for i, n in enumerate(STATE_NAMES) if n not in ("X", "Y", "yaw")]
 OCP_STATES = tuple(STATE_NAMES[i] for i in _DYN) + ("n", "chi")
-_SCALE = dict(
-    vx=40.0,
-    vy=2.0,
-    vz=0.2,
-    roll_rate=0.5,
-    pitch_rate=0.5,
-    yaw_rate=1.0,
-    Z=0.02,
-    roll=0.02,
-    pitch=0.02,
-    n=4.0,
-    chi=0.2,
-) | {f"zdot_{c}": 0.3 for c in CORNERS} | {f"omega_{c}": 150.0 for c in CORNERS} | {f"z_{c}": 0.01 for c in CORNERS}
+_SCALE = (
+    dict(
+        vx=40.0,
+        vy=2.0,
+        vz=0.2,
+        roll_rate=0.5,
+        pitch_rate=0.5,
+        yaw_rate=1.0,
+        Z=0.02,
+        roll=0.02,
+        pitch=0.02,
+        n=4.0,
+        chi=0.2,
+    )
+    | {f"zdot_{c}": 0.3 for c in CORNERS}
+    | {f"omega_{c}": 150.0 for c in CORNERS}
+    | {f"z_{c}": 0.01 for c in CORNERS}
+)
 _USCALE = dict(steer=0.5) | {f"torque_{c}": 800.0 for c in CORNERS}
 # generalised accelerations [X'', Y'', Z'', roll'', pitch'', yaw'', z_i'', omega_i'] and the
 # generalised forces that scale their residuals
@@ -208,12 +213,27 @@ class LapTimeProblem:
             slip_angle_max=slip_angle_max,
             brake_torque_max=brake_torque_max,
         )
-        self.s = self.track.mesh(spacing)
+        self.start_state = start_state
+        standing = not self.track.closed and float((start_state or {}).get("vx", 0.5)) < 5.0
+        self.s = self.track.mesh(spacing, grade_start=standing)
+        half = self._half_width()
+        wl, wr = self.track.width_at(self.s)
+        narrow = wl + wr <= 2 * half
+        if narrow.any():
+            k = int(np.flatnonzero(narrow)[0])
+            raise ProblemError(
+                f"track {self.track.name!r} at s = {self.s[k]:.1f} m is {wl[k] + wr[k]:.2f} m "
+                f"wide, narrower than the car ({2 * half:.2f} m with wheels)"
+            )
         self.n_intervals = len(self.s) - 1
         self.start_state = start_state
         eq = static_equilibrium(self.model, 30.0)
         self._ref = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
-        for name in ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate") + tuple(f"zdot_{c}" for c in CORNERS) + tuple(f"omega_{c}" for c in CORNERS):
+        for name in (
+            ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate")
+            + tuple(f"zdot_{c}" for c in CORNERS)
+            + tuple(f"omega_{c}" for c in CORNERS)
+        ):
             self._ref[OCP_STATES.index(name)] = 0.0
         self._xs = np.array([_SCALE[n] for n in OCP_STATES])
         self._us = np.array([_USCALE[n] for n in CONTROL_NAMES])
@@ -242,7 +262,9 @@ class LapTimeProblem:
         n, chi = x[nx - 2], x[nx - 1]
         vx, vy, wz = full[0], full[1], full[5]
         sdot = (vx * ca.cos(chi) - vy * ca.sin(chi)) / (1 - n * kappa)
-        xdot = ca.vertcat(*[xdot_full[i] for i in _DYN], vx * ca.sin(chi) + vy * ca.cos(chi), wz - kappa * sdot)
+        xdot = ca.vertcat(
+            *[xdot_full[i] for i in _DYN], vx * ca.sin(chi) + vy * ca.cos(chi), wz - kappa * sdot
+        )
         dxds = xdot / sdot / self._xs  # scaled derivative w.r.t. s
         dtds = 1.0 / sdot
 
@@ -259,7 +281,9 @@ class LapTimeProblem:
         for i, c in enumerate(CORNERS):
             ig = m.gear_ratio(i, p)
             g.append((s_(f"motor_torque_limit_{c}") * ig - u[1 + i]) / 800.0)  # >= 0
-            g.append((s_(f"motor_speed_limit_rpm_{c}") - s_(f"motor_speed_rpm_{c}")) / 1000.0)  # >= 0
+            g.append(
+                (s_(f"motor_speed_limit_rpm_{c}") - s_(f"motor_speed_rpm_{c}")) / 1000.0
+            )  # >= 0
         power = sum(u[1 + i] * full[10 + i] for i in range(4))
         p_max = 1000.0 * (self.vehicle.powertrain.total_power_kw)
         g.append((p_max - power) / p_max)  # >= 0
@@ -281,7 +305,9 @@ class LapTimeProblem:
         )
         self.node_signals = ca.Function("node_signals", [xi, ui, p], [ca.vertcat(x, u, sig)])
         # accelerations of a state (for guesses): a from the explicit model
-        self._accel = ca.Function("accel", [xi, ui, p], [self._accelerations(m, full, u, p) / _ASCALE])
+        self._accel = ca.Function(
+            "accel", [xi, ui, p], [self._accelerations(m, full, u, p) / _ASCALE]
+        )
 
     @staticmethod
     def _accelerations(m, full, u, p):
@@ -310,7 +336,13 @@ class LapTimeProblem:
         free_idx = [self.design_variables.index(f) for f in free]
         P_par = ca.MX.sym("P", n_p)
         P_free = ca.MX.sym("Pfree", len(free))
-        P = ca.vertcat(*[P_free[free_idx.index(i)] if i in free_idx else P_par[i] for i in range(n_p)]) if n_p else ca.MX(0, 1)
+        P = (
+            ca.vertcat(
+                *[P_free[free_idx.index(i)] if i in free_idx else P_par[i] for i in range(n_p)]
+            )
+            if n_p
+            else ca.MX(0, 1)
+        )
         kap_nodes = self.track.curvature_at(s)
         kap_mid = self.track.curvature_at(0.5 * (s[:-1] + s[1:]))
         node_map = self.node.map(n_nodes, "serial")
@@ -367,7 +399,17 @@ class LapTimeProblem:
         if self.options["hessian"] == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"
         solver = ca.nlpsol("laptime", "ipopt", nlp, opts)
-        layout = dict(nx=nx, nu=nu, na=na, N=N, n_nodes=n_nodes, hs=hs, n_free=len(free), lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+        layout = dict(
+            nx=nx,
+            nu=nu,
+            na=na,
+            N=N,
+            n_nodes=n_nodes,
+            hs=hs,
+            n_free=len(free),
+            lbg=np.concatenate(lbg),
+            ubg=np.concatenate(ubg),
+        )
         self._solvers[key] = (solver, layout)
         return self._solvers[key]
 
@@ -376,7 +418,7 @@ class LapTimeProblem:
         nx, nu, n_nodes, N = layout["nx"], layout["nu"], layout["n_nodes"], layout["N"]
         s = self.s[:n_nodes]
         wl, wr = self.track.width_at(s)
-        half = 0.5 * max(self.vehicle.geometry.track_front, self.vehicle.geometry.track_rear) + 0.15
+        half = self._half_width()
         xlo = np.full((nx, n_nodes), -np.inf)
         xhi = np.full((nx, n_nodes), np.inf)
         i_n, i_vx = OCP_STATES.index("n"), OCP_STATES.index("vx")
@@ -386,8 +428,14 @@ class LapTimeProblem:
         i_chi = OCP_STATES.index("chi")
         xlo[i_chi], xhi[i_chi] = -1.0 / self._xs[i_chi], 1.0 / self._xs[i_chi]
         lo_steer, hi_steer = self.model.steer_range
-        ulo = np.tile(np.array([lo_steer] + [-self.limits["brake_torque_max"]] * 4)[:, None] / self._us[:, None], (1, n_nodes))
-        uhi = np.tile(np.array([hi_steer] + [np.inf] * 4)[:, None] / self._us[:, None], (1, n_nodes))
+        ulo = np.tile(
+            np.array([lo_steer] + [-self.limits["brake_torque_max"]] * 4)[:, None]
+            / self._us[:, None],
+            (1, n_nodes),
+        )
+        uhi = np.tile(
+            np.array([hi_steer] + [np.inf] * 4)[:, None] / self._us[:, None], (1, n_nodes)
+        )
         if not self.track.closed:
             x0 = self._start_vector()
             xlo[:, 0] = xhi[:, 0] = (x0 - self._ref) / self._xs
@@ -403,16 +451,33 @@ class LapTimeProblem:
             xhim[i_n] = (wlm - half) / self._xs[i_n]
             xlom[i_vx] = (0.5 - self._ref[i_vx]) / self._xs[i_vx]
             xlom[i_chi], xhim[i_chi] = xlo[i_chi, 0], xhi[i_chi, 0]
-            parts_lo += [xlom.ravel(order="F"), ulo[:, :1].repeat(N, axis=1).ravel(order="F"), np.full(na * N, -np.inf)]
-            parts_hi += [xhim.ravel(order="F"), uhi[:, :1].repeat(N, axis=1).ravel(order="F"), np.full(na * N, np.inf)]
+            parts_lo += [
+                xlom.ravel(order="F"),
+                ulo[:, :1].repeat(N, axis=1).ravel(order="F"),
+                np.full(na * N, -np.inf),
+            ]
+            parts_hi += [
+                xhim.ravel(order="F"),
+                uhi[:, :1].repeat(N, axis=1).ravel(order="F"),
+                np.full(na * N, np.inf),
+            ]
         plo = [free_bounds[f][0] for f in free]
         phi = [free_bounds[f][1] for f in free]
         return np.concatenate(parts_lo + [plo]), np.concatenate(parts_hi + [phi])
 
+    def _half_width(self) -> float:
+        """Half the car's width [m]: half the wider track plus half a tire (0.15 m)."""
+        g = self.vehicle.geometry
+        return 0.5 * max(g.track_front, g.track_rear) + 0.15
+
     def _start_vector(self) -> np.ndarray:
-        eq = static_equilibrium(self.model, 0.0)
+        """The given start state; unspecified entries from the static equilibrium at the start
+        speed (free-rolling wheels), default a standing start at 0.5 m/s."""
+        start = dict(self.start_state or {})
+        speed = max(float(start.get("vx", 0.5)), 0.5)
+        eq = static_equilibrium(self.model, speed)
         x = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
-        for name, value in (self.start_state or {}).items():
+        for name, value in start.items():
             if name not in OCP_STATES:
                 raise UnknownNameError(
                     f"start_state: unknown state {name!r}; {close_matches_hint(name, OCP_STATES)}"
@@ -480,7 +545,9 @@ class LapTimeProblem:
             return np.interp(at, src_s, y)
 
         def block(at):
-            X = np.array([(interp(n, at) - self._ref[i]) / self._xs[i] for i, n in enumerate(OCP_STATES)])
+            X = np.array(
+                [(interp(n, at) - self._ref[i]) / self._xs[i] for i, n in enumerate(OCP_STATES)]
+            )
             U = np.array([interp(n, at) / self._us[i] for i, n in enumerate(CONTROL_NAMES)])
             return X, U
 
@@ -488,15 +555,27 @@ class LapTimeProblem:
         XM = UM = None
         if layout["hs"]:
             XM, UM = block(0.5 * (self.s[:-1] + self.s[1:]))
-        p = np.array([result.design[n] for n in self.design_variables]) if self.design_variables else np.zeros(0)
+        p = (
+            np.array([result.design[n] for n in self.design_variables])
+            if self.design_variables
+            else np.zeros(0)
+        )
         return self._pack(layout, X, U, p, XM, UM)
 
     # ------------------------------------------------------------------ solve
-    def solve(self, design: dict | None = None, warm_start: LapTimeResult | None = None) -> LapTimeResult:
+    def solve(
+        self, design: dict | None = None, warm_start: LapTimeResult | None = None
+    ) -> LapTimeResult:
         """Minimum lap time for ``design`` (missing names take the vehicle's values)."""
         return self._run(design or {}, (), {}, warm_start)
 
-    def refine(self, design: dict | None = None, free=(), bounds: dict | None = None, warm_start: LapTimeResult | None = None) -> LapTimeResult:
+    def refine(
+        self,
+        design: dict | None = None,
+        free=(),
+        bounds: dict | None = None,
+        warm_start: LapTimeResult | None = None,
+    ) -> LapTimeResult:
         """Solve with the design variables ``free`` as bounded decision variables (eq. 59)."""
         free = tuple(free)
         for name in free:
@@ -510,7 +589,9 @@ class LapTimeProblem:
             var = CATALOGUE[name]
             lo, hi = (bounds or {}).get(name, (var.low, var.high))
             if not lo < hi:
-                raise ProblemError(f"refine bounds for {name!r}: `low < high` must hold, but got low={lo}, high={hi}")
+                raise ProblemError(
+                    f"refine bounds for {name!r}: `low < high` must hold, but got low={lo}, high={hi}"
+                )
             box[name] = (lo, hi)
         return self._run(design or {}, free, box, warm_start)
 
@@ -538,10 +619,15 @@ class LapTimeProblem:
         lam_p = np.asarray(sol["lam_p"]).ravel()
         gradient = {}
         if success:
-            # envelope theorem: d(lap time)/dp = multiplier of the parameter constraint; for a
-            # freed variable the gradient is the bound multiplier (0 when interior)
+            # envelope theorem: d(lap time)/dp = -lam_p (CasADi's sign convention, checked
+            # against finite differences); for a freed variable the gradient is minus its
+            # bound multiplier (0 when interior)
+            lam_x = np.asarray(sol["lam_x"]).ravel()
             for i, name in enumerate(self.design_variables):
-                gradient[name] = float(lam_p[i]) if name not in free else float(np.asarray(sol["lam_x"]).ravel()[-len(free) + free.index(name)])
+                if name in free:
+                    gradient[name] = -float(lam_x[len(lam_x) - len(free) + free.index(name)])
+                else:
+                    gradient[name] = -float(lam_p[i])
         traj = self._trajectory(w, layout, p_used)
         return LapTimeResult(
             success=success,
@@ -557,7 +643,9 @@ class LapTimeProblem:
             scheme=self.scheme,
             track=self.track.name,
             free=free,
-            raw=dict(x=w, lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel()),
+            raw=dict(
+                x=w, lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel()
+            ),
         )
 
     def _trajectory(self, w, layout, p) -> pd.DataFrame:
@@ -571,10 +659,12 @@ class LapTimeProblem:
         df.insert(0, "s", s)
         na = layout["na"]
         A = w[(nx + nu) * n_nodes : (nx + nu + na) * n_nodes].reshape(na, n_nodes, order="F")
-        dt = np.asarray(self.node.map(n_nodes)(X, U, A, p, self.track.curvature_at(s).reshape(1, -1))[1]).ravel()
-        ds = np.diff(self.s)[: n_nodes]
-        dt_next = np.roll(dt, -1) if self.track.closed else np.append(dt[1:], dt[-1])
-        t = np.concatenate([[0.0], np.cumsum(0.5 * (dt + dt_next) * ds)])[:n_nodes]
+        dt = np.asarray(
+            self.node.map(n_nodes)(X, U, A, p, self.track.curvature_at(s).reshape(1, -1))[1]
+        ).ravel()
+        ds = np.diff(self.s)  # N intervals
+        dt_next = np.roll(dt, -1) if self.track.closed else dt[1:]
+        seg = 0.5 * (dt[: len(ds)] + dt_next[: len(ds)]) * ds
+        t = np.concatenate([[0.0], np.cumsum(seg)])[:n_nodes]
         df.insert(1, "t", t)
         return df
-

@@ -80,7 +80,11 @@ def envelope(vehicle: Vehicle, *, masses=None, n_speed: int = 121) -> Envelope:
     g = vehicle.gravity
     geo = vehicle.geometry
     m_pt = powertrain_mass(vehicle)
-    m = vehicle.mass.body_mass + m_pt + sum(vehicle.mass.unsprung_mass) if masses is None else masses
+    m = (
+        vehicle.mass.body_mass + m_pt + sum(vehicle.mass.unsprung_mass)
+        if masses is None
+        else masses
+    )
     L = geo.wheelbase
     # static axle loads (sprung CoG at lf; unsprung masses at their axles)
     sprung = vehicle.mass.body_mass + (m_pt if vehicle.powertrain.mounting == "on-board" else 0.0)
@@ -94,8 +98,14 @@ def envelope(vehicle: Vehicle, *, masses=None, n_speed: int = 121) -> Envelope:
     aero = vehicle.aero
     qa = 0.5 * aero.air_density * aero.reference_area
     # roll stiffness split (springs + bars) for the lateral load transfer
-    k_f = vehicle.suspension_front.wheel_rate * geo.track_front**2 / 2 + vehicle.antiroll_front.stiffness * vehicle.antiroll_front.scale * geo.track_front**2
-    k_r = vehicle.suspension_rear.wheel_rate * geo.track_rear**2 / 2 + vehicle.antiroll_rear.stiffness * vehicle.antiroll_rear.scale * geo.track_rear**2
+    k_f = (
+        vehicle.suspension_front.wheel_rate * geo.track_front**2 / 2
+        + vehicle.antiroll_front.stiffness * vehicle.antiroll_front.scale * geo.track_front**2
+    )
+    k_r = (
+        vehicle.suspension_rear.wheel_rate * geo.track_rear**2 / 2
+        + vehicle.antiroll_rear.stiffness * vehicle.antiroll_rear.scale * geo.track_rear**2
+    )
     share_f = k_f / (k_f + k_r)
 
     tires = (MagicFormula.from_tir(vehicle.tires.front), MagicFormula.from_tir(vehicle.tires.rear))
@@ -108,7 +118,10 @@ def envelope(vehicle: Vehicle, *, masses=None, n_speed: int = 121) -> Envelope:
     pt = vehicle.powertrain
     radius = [t.parameters.unloaded_radius * 0.97 for t in tires]
     n_max = [pt.front.base_speed_rpm * pt.front.cpsr, pt.rear.base_speed_rpm * pt.rear.cpsr]
-    v_top = min(n_max[0] * RPM_TO_RAD_S / pt.front.gear_ratio * radius[0], n_max[1] * RPM_TO_RAD_S / pt.rear.gear_ratio * radius[1])
+    v_top = min(
+        n_max[0] * RPM_TO_RAD_S / pt.front.gear_ratio * radius[0],
+        n_max[1] * RPM_TO_RAD_S / pt.rear.gear_ratio * radius[1],
+    )
     v = np.linspace(0.5, v_top, n_speed)
     down_f = qa * aero.lift_coefficient_front * v**2
     down_r = qa * aero.lift_coefficient_rear * v**2
@@ -120,26 +133,33 @@ def envelope(vehicle: Vehicle, *, masses=None, n_speed: int = 121) -> Envelope:
     for _ in range(30):
         dfz_f = m * ay * h / geo.track_front * share_f
         dfz_r = m * ay * h / geo.track_rear * (1 - share_f)
+        # dfz is added to the outer and removed from the inner wheel of each axle
         fy = (
-            peak(0, np.maximum(fz_f + dfz_f / 2, 1.0), 0)
-            + peak(0, np.maximum(fz_f - dfz_f / 2, 1.0), 0)
-            + peak(1, np.maximum(fz_r + dfz_r / 2, 1.0), 0)
-            + peak(1, np.maximum(fz_r - dfz_r / 2, 1.0), 0)
+            peak(0, np.maximum(fz_f + dfz_f, 1.0), 0)
+            + peak(0, np.maximum(fz_f - dfz_f, 1.0), 0)
+            + peak(1, np.maximum(fz_r + dfz_r, 1.0), 0)
+            + peak(1, np.maximum(fz_r - dfz_r, 1.0), 0)
         )
         ay = 0.5 * ay + 0.5 * fy / m
+
     # longitudinal: traction (rear load grows with a_x) and braking (front grows)
     def tire_long(ax_sign):
         ax = np.full_like(v, g)
         for _ in range(30):
-            dfz = m * ax * h / L * ax_sign
-            fx = 2 * peak(0, np.maximum(fz_f - dfz / 2, 1.0), 1) + 2 * peak(1, np.maximum(fz_r + dfz / 2, 1.0), 1)
+            dfz = m * ax * h / L * ax_sign / 2  # per wheel: the axle transfer m a_x h / L, halved
+            fx = 2 * peak(0, np.maximum(fz_f - dfz, 1.0), 1) + 2 * peak(
+                1, np.maximum(fz_r + dfz, 1.0), 1
+            )
             ax = 0.5 * ax + 0.5 * fx / m
         return ax
 
     tire_acc = tire_long(+1.0)
     tire_brk = tire_long(-1.0)
     motor = 0.0
-    for axle_pt, power, r in ((pt.front, pt.power_front_kw, radius[0]), (pt.rear, pt.power_rear_kw, radius[1])):
+    for axle_pt, power, r in (
+        (pt.front, pt.power_front_kw, radius[0]),
+        (pt.rear, pt.power_rear_kw, radius[1]),
+    ):
         t_b = motor_peak_torque(power / 2, axle_pt.base_speed_rpm)
         omega_m = v / r * axle_pt.gear_ratio
         t_m = np.minimum(t_b, 1000.0 * power / 2 / np.maximum(omega_m, 1e-6))
@@ -147,10 +167,19 @@ def envelope(vehicle: Vehicle, *, masses=None, n_speed: int = 121) -> Envelope:
     power_limit = 1000.0 * pt.total_power_kw / v
     traction = np.minimum.reduce([tire_acc * m, motor, power_limit]) - drag
     braking = tire_brk * m + drag
-    return Envelope(speed=v, lateral=ay, traction=traction / m, braking=braking / m, top_speed=v_top)
+    return Envelope(
+        speed=v, lateral=ay, traction=traction / m, braking=braking / m, top_speed=v_top
+    )
 
 
-def qss_lap(vehicle: Vehicle, track: Track, *, s=None, start_speed: float | None = None, env: Envelope | None = None) -> QSSResult:
+def qss_lap(
+    vehicle: Vehicle,
+    track: Track,
+    *,
+    s=None,
+    start_speed: float | None = None,
+    env: Envelope | None = None,
+) -> QSSResult:
     """Speed profile on ``s`` (default: the track nodes) and lap time.
 
     Closed tracks are periodic; open tracks start at ``start_speed`` (default 0.5 m/s, i.e.
@@ -209,4 +238,12 @@ def qss_lap(vehicle: Vehicle, track: Track, *, s=None, start_speed: float | None
     ax = (v_next**2 - v**2) / (2 * np.maximum(ds, 1e-9))
     if not track.closed:
         ax[-1] = ax[-2]
-    return QSSResult(s=s, speed=v, ax=ax, ay=v * v * track.curvature_at(s), time=t, lap_time_s=float(dt.sum()), envelope=env)
+    return QSSResult(
+        s=s,
+        speed=v,
+        ax=ax,
+        ay=v * v * track.curvature_at(s),
+        time=t,
+        lap_time_s=float(dt.sum()),
+        envelope=env,
+    )

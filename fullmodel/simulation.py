@@ -205,16 +205,22 @@ def swept_sine(
 
 
 @_keyed
-def acceleration(*, speed: float = 5.0, duration: float = 6.0) -> Maneuver:
-    """Full-power straight-line acceleration: every wheel at its motor envelope (eq. 11)."""
+def acceleration(
+    *, speed: float = 5.0, duration: float = 6.0, rise: float = 0.2, slip_target: float = 0.10
+) -> Maneuver:
+    """Full-power straight-line acceleration: every wheel at its motor envelope (eq. 11),
+    with a traction control that backs the torque off smoothly above ``slip_target`` (as a
+    driver or a controller would: past the tire's peak slip torque only spins the wheel)."""
 
     def controls(t, x, model, p):
         sig = model.signals(x, ca.DM.zeros(len(CONTROL_NAMES)), p)
+        ramp = _smooth_step(t, 0.0, rise) if rise > 0 else 1.0
         torques = []
         for i, c in enumerate(CORNERS):
             limit = sig[SIGNAL_NAMES.index(f"motor_torque_limit_{c}")]
-            ig = model.gear_ratio(i, p)
-            torques.append(limit * ig * _smooth_step(t, 0.0, 0.2))
+            slip = sig[SIGNAL_NAMES.index(f"slip_ratio_{c}")]
+            grip = 0.5 * (1 - ca.tanh((slip - slip_target) / 0.01))
+            torques.append(limit * model.gear_ratio(i, p) * ramp * grip)
         return [0.0] + torques
 
     return Maneuver(

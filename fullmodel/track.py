@@ -93,12 +93,26 @@ class Track:
         h = self.heading_at(s)
         return x - np.sin(h) * n, y + np.cos(h) * n
 
-    def mesh(self, spacing: float) -> np.ndarray:
-        """Arc-length nodes of a mesh with about ``spacing`` metres; includes the end."""
+    def mesh(self, spacing: float, *, grade_start: bool = False) -> np.ndarray:
+        """Arc-length nodes of a mesh with about ``spacing`` metres; includes the end.
+
+        ``grade_start``: start with intervals of 0.05 m doubling up to ``spacing`` (a standing
+        start: dt/ds = 1/v is steep at low speed, and a coarse first interval would misjudge
+        the time spent there).
+        """
         if not spacing > 0:
             raise TrackError(f"mesh spacing = {spacing!r} m: must be > 0")
-        n = max(int(round(self.length / spacing)), 4)
-        return np.linspace(0.0, self.length, n + 1)
+        if not grade_start:
+            n = max(int(round(self.length / spacing)), 4)
+            return np.linspace(0.0, self.length, n + 1)
+        head = [0.0]
+        step = 0.05
+        while head[-1] + step < spacing and head[-1] + step < self.length / 4:
+            head.append(head[-1] + step)
+            step *= 2.0
+        rest = self.length - head[-1]
+        n = max(int(round(rest / spacing)), 2)
+        return np.concatenate([head[:-1], np.linspace(head[-1], self.length, n + 1)])
 
 
 def _fail(what: str) -> TrackError:
@@ -200,19 +214,28 @@ def track_from_points(
 
 def _nearest_point(u_pts, track: Track, k: int) -> int:
     tck, u_of_s = track._spline
-    return int(np.argmin(np.abs(u_pts - u_of_s(track.s[k]))) % max(len(u_pts) - int(track.closed), 1))
+    return int(
+        np.argmin(np.abs(u_pts - u_of_s(track.s[k]))) % max(len(u_pts) - int(track.closed), 1)
+    )
 
 
 def _check_geometry(track: Track, u_pts, where, half_width: float) -> None:
-    # edges fold where the centre-line radius is smaller than the width on the inside
-    inner = np.where(track.curvature > 0, track.width_left, track.width_right)
-    fold = np.abs(track.curvature) * (inner - half_width) >= 1.0
-    if fold.any():
-        k = int(np.flatnonzero(fold)[0])
+    # Where the centre-line radius is smaller than the width on the inside, the inner edge of
+    # the curvilinear frame folds (1 - n C = 0): the usable inner width is cut to 90% of the
+    # radius (real data do this at tight hairpins, e.g. Norisring). Only when nothing is left
+    # for the car, or the track is too tight for it on the outside too, is it an error.
+    k_abs = np.abs(track.curvature)
+    limit = 0.9 / np.maximum(k_abs, 1e-12)
+    left_in, right_in = track.curvature > 0, track.curvature < 0
+    track.width_left[left_in] = np.minimum(track.width_left[left_in], limit[left_in])
+    track.width_right[right_in] = np.minimum(track.width_right[right_in], limit[right_in])
+    usable = track.width_left + track.width_right - 2 * half_width
+    if (usable <= 0).any():
+        k = int(np.flatnonzero(usable <= 0)[0])
         raise _fail(
             f"{track.name}: near {where(_nearest_point(u_pts, track, k))} (s = {track.s[k]:.1f} m) "
-            f"the centre-line radius {1 / abs(track.curvature[k]):.2f} m is smaller than the "
-            f"inside width {inner[k]:.2f} m: the track edges cross"
+            f"the centre-line radius {1 / max(k_abs[k], 1e-12):.2f} m leaves no usable width "
+            f"inside the track edges"
         )
     # self-crossing of the centre line (segments that are not neighbours)
     x, y = track.x, track.y
@@ -409,11 +432,15 @@ def _builtin(name: str, arg: float | None, spacing: float) -> Track:
     if name == "chicane-circuit":
         x, y = _closed_circuit(_CIRCUIT, free=(0, 2))
         w = np.full(len(x), 6.0)
-        return track_from_points(x, y, w, w, name=name, closed=True, smoothing=0.5, spacing=spacing, source="built-in")
+        return track_from_points(
+            x, y, w, w, name=name, closed=True, smoothing=0.5, spacing=spacing, source="built-in"
+        )
     if name == "chicane-short":
         x, y = _closed_circuit(_SHORT, free=(0, 2))
         w = np.full(len(x), 5.0)
-        return track_from_points(x, y, w, w, name=name, closed=True, smoothing=0.2, spacing=spacing, source="built-in")
+        return track_from_points(
+            x, y, w, w, name=name, closed=True, smoothing=0.2, spacing=spacing, source="built-in"
+        )
     if name == "skidpad":
         radius = 25.0 if arg is None else arg
         if not radius > 3.0:
@@ -422,14 +449,34 @@ def _builtin(name: str, arg: float | None, spacing: float) -> Track:
         a = np.linspace(0, 2 * math.pi, n, endpoint=False)
         x, y = radius * np.sin(a), radius * (1 - np.cos(a))
         w = np.full(n, 3.0)
-        return track_from_points(x, y, w, w, name=f"skidpad:{radius:g}", closed=True, smoothing=0.0, spacing=spacing, source="built-in")
+        return track_from_points(
+            x,
+            y,
+            w,
+            w,
+            name=f"skidpad:{radius:g}",
+            closed=True,
+            smoothing=0.0,
+            spacing=spacing,
+            source="built-in",
+        )
     if name == "straight":
         length = 500.0 if arg is None else arg
         if not length > 20.0:
             raise TrackError(f"straight length = {length!r} m: must be > 20 m")
         x = np.linspace(0.0, length, max(int(length / 5.0), 8))
         w = np.full(len(x), 5.0)
-        return track_from_points(x, 0 * x, w, w, name=f"straight:{length:g}", closed=False, smoothing=0.0, spacing=spacing, source="built-in")
+        return track_from_points(
+            x,
+            0 * x,
+            w,
+            w,
+            name=f"straight:{length:g}",
+            closed=False,
+            smoothing=0.0,
+            spacing=spacing,
+            source="built-in",
+        )
     raise AssertionError(name)
 
 

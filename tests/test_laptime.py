@@ -1,0 +1,151 @@
+"""The minimum-lap-time problem: analytic checks, gradient, refinement, results, robustness."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fullmodel as fm
+from fullmodel.laptime import LapTimeResult, ProblemError
+from fullmodel.qss import qss_lap
+from fullmodel.simulation import acceleration
+from fullmodel.track import track_from_points
+
+
+@pytest.fixture(scope="module")
+def car():
+    return fm.load_vehicle()
+
+
+@pytest.fixture(scope="module")
+def skidpad():
+    """A 25 m circle only 2 m wide: the car must drive the centre line, so the lap is the
+    steady-state cornering limit at that radius."""
+    a = np.linspace(0, 2 * np.pi, 80, endpoint=False)
+    w = np.full(len(a), 1.0)
+    return track_from_points(
+        25 * np.sin(a),
+        25 * (1 - np.cos(a)),
+        w,
+        w,
+        name="narrow-skidpad",
+        closed=True,
+        smoothing=0.0,
+    )
+
+
+@pytest.fixture(scope="module")
+def skidpad_problem(car, skidpad):
+    return fm.LapTimeProblem(
+        car, skidpad, spacing=10.0, design_variables=["cog_to_front_axle", "wheel_inertia"]
+    )
+
+
+@pytest.fixture(scope="module")
+def skidpad_result(skidpad_problem):
+    return skidpad_problem.solve()
+
+
+def test_skidpad_lap_is_the_steady_state_cornering_limit(car, skidpad, skidpad_result):
+    assert skidpad_result.success, skidpad_result.status
+    limit = qss_lap(car, skidpad).lap_time_s
+    # 1.5%: the QSS point mass knows load transfer and aero but not the combined slip that
+    # the drive force for drag needs nor the 14-DOF camber; measured 0.9%
+    assert skidpad_result.lap_time_s == pytest.approx(limit, rel=0.015)
+
+
+def test_schemes_agree_on_the_skidpad(car, skidpad, skidpad_result):
+    trap = fm.LapTimeProblem(car, skidpad, spacing=5.0, scheme="trapezoidal").solve()
+    assert trap.success
+    # constant curvature: both schemes are exact for a steady state; 1e-4 = IPOPT tolerance
+    assert trap.lap_time_s == pytest.approx(skidpad_result.lap_time_s, rel=1e-4)
+
+
+def test_gradient_agrees_with_central_differences(skidpad_problem, skidpad_result):
+    grad = skidpad_result.gradient["cog_to_front_axle"]
+    h = 0.02
+    lf = skidpad_result.design["cog_to_front_axle"]
+    hi = skidpad_problem.solve({"cog_to_front_axle": lf + h}, warm_start=skidpad_result)
+    lo = skidpad_problem.solve({"cog_to_front_axle": lf - h}, warm_start=skidpad_result)
+    assert hi.success and lo.success
+    fd = (hi.lap_time_s - lo.lap_time_s) / (2 * h)
+    assert abs(grad) > 1e-3  # the mass centre matters on a skidpad
+    assert grad == pytest.approx(fd, rel=0.02)
+
+
+def test_refine_moves_the_design_and_does_not_lose_time(skidpad_problem, skidpad_result):
+    refined = skidpad_problem.refine(
+        free=["cog_to_front_axle"],
+        bounds={"cog_to_front_axle": (1.3, 1.8)},
+        warm_start=skidpad_result,
+    )
+    assert refined.success, refined.status
+    assert refined.lap_time_s <= skidpad_result.lap_time_s + 1e-6
+    assert 1.3 - 1e-9 <= refined.design["cog_to_front_axle"] <= 1.8 + 1e-9
+    assert refined.design["cog_to_front_axle"] != pytest.approx(
+        skidpad_result.design["cog_to_front_axle"], abs=1e-3
+    )
+
+
+def test_result_saves_and_loads(tmp_path, skidpad_result):
+    skidpad_result.save(tmp_path / "run")
+    back = LapTimeResult.load(tmp_path / "run")
+    assert back.lap_time_s == skidpad_result.lap_time_s and back.gradient == skidpad_result.gradient
+    assert list(back.trajectory.columns) == list(skidpad_result.trajectory.columns)
+    np.testing.assert_array_equal(back.trajectory.to_numpy(), skidpad_result.trajectory.to_numpy())
+    for col in ("s", "t", "vx", "n", "steer", "fz_fr", "fx_rl", "motor_speed_rpm_fr"):
+        assert col in back.trajectory
+
+
+def test_standing_start_straight_matches_a_full_power_forward_simulation(car):
+    result = fm.LapTimeProblem(car, "straight:200", spacing=5.0, start_state={"vx": 0.5}).solve()
+    assert result.success, result.status
+    df = fm.simulate(car, acceleration(speed=0.5, duration=8.0, rise=0.0), dt=0.001)
+    distance = np.concatenate(
+        [[0.0], np.cumsum(0.5 * (df.vx.values[1:] + df.vx.values[:-1]) * np.diff(df.t.values))]
+    )
+    t_sim = float(np.interp(200.0, distance, df.t.values))
+    assert result.lap_time_s == pytest.approx(t_sim, rel=0.005)
+
+
+def test_unreachable_start_speed_ends_as_a_failed_status(car):
+    problem = fm.LapTimeProblem(
+        car,
+        "straight:100",
+        spacing=10.0,
+        start_state={"vx": 120.0},
+        max_iter=200,
+        max_wall_time=60.0,
+    )
+    result = problem.solve()
+    assert not result.success
+    assert result.status  # an IPOPT status string, e.g. Infeasible_Problem_Detected
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(scheme="rk4"), "scheme = 'rk4'; expected one of hermite-simpson, trapezoidal"),
+        (dict(spacing=0.0), "spacing = 0.0 m: must be > 0"),
+        (dict(design_variables=["gear_ration"]), "best matches are 'gear_ratio'"),
+        (dict(hessian="bfgs"), "hessian = 'bfgs'"),
+    ],
+)
+def test_bad_arguments(car, skidpad, kwargs, message):
+    with pytest.raises((ProblemError, fm.UnknownNameError), match=message):
+        fm.LapTimeProblem(car, skidpad, **kwargs)
+
+
+def test_refine_bounds_and_names_are_checked(skidpad_problem):
+    with pytest.raises(ProblemError, match="`low < high` must hold, but got low=1.8, high=1.3"):
+        skidpad_problem.refine(free=["cog_to_front_axle"], bounds={"cog_to_front_axle": (1.8, 1.3)})
+    with pytest.raises(ProblemError, match="'gear_ratio' is not a design variable of this problem"):
+        skidpad_problem.refine(free=["gear_ratio"])
+
+
+def test_track_narrower_than_the_car_is_refused(car):
+    x = np.linspace(0, 300, 61)
+    w = np.full(len(x), 0.5)
+    narrow = track_from_points(x, 0 * x, w, w, name="alley", closed=False, smoothing=0.0)
+    with pytest.raises(ProblemError, match="narrower than the car"):
+        fm.LapTimeProblem(car, narrow)
