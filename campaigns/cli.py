@@ -97,37 +97,126 @@ def _simulate(args) -> int:
     return 0
 
 
+def _track_show(args) -> int:
+    from campaigns.figures import track_png
+    from fullmodel import load_track
+
+    track = load_track(args.track)
+    radius = 1 / max(float(abs(track.curvature).max()), 1e-12)
+    print(
+        f"track {track.name}: {'closed' if track.closed else 'open'}, {track.length:.1f} m, "
+        f"{len(track.s)} nodes, tightest radius {radius:.1f} m, "
+        f"width {float((track.width_left + track.width_right).min()):.1f}-"
+        f"{float((track.width_left + track.width_right).max()):.1f} m"
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    png = track_png(track, out / f"{Path(str(args.track)).stem.replace(':', '_')}.png")
+    print(f"wrote {png}")
+    return 0
+
+
+def _solve(args) -> int:
+    import json
+
+    from campaigns.figures import solution_pngs
+    from fullmodel import LapTimeProblem, apply_design, load_vehicle
+
+    vehicle = load_vehicle(args.vehicle)
+    design = _parse_sets(args.set)
+    free = [f for f in (args.free or "").split(",") if f]
+    numeric = {k: v for k, v in design.items() if not isinstance(v, str)}
+    structural = {k: v for k, v in design.items() if isinstance(v, str)}
+    vehicle = apply_design(vehicle, structural)
+    names = sorted(set(numeric) | set(free))
+    print(
+        f"building the problem: {args.track}, {args.scheme}, spacing {args.spacing} m ...",
+        flush=True,
+    )
+    problem = LapTimeProblem(
+        vehicle,
+        args.track,
+        design_variables=names,
+        spacing=args.spacing,
+        scheme=args.scheme,
+        max_wall_time=args.time_limit,
+        print_level=5 if args.verbose else 0,
+    )
+    print(f"built in {problem.build_time_s:.1f} s; solving ...", flush=True)
+    if free:
+        result = problem.refine(numeric, free=free)
+    else:
+        result = problem.solve(numeric)
+    print(
+        f"lap time {result.lap_time_s:.3f} s   status {result.status}   "
+        f"iterations {result.iterations}   solve {result.solve_time_s:.1f} s"
+    )
+    for name, value in result.gradient.items():
+        print(f"  d lap time / d {name} = {value:.6g}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(result.to_dict(), indent=2))
+        print(f"wrote {args.json}")
+    if args.plot:
+        for png in solution_pngs(result, problem.track, Path(args.plot)):
+            print(f"wrote {png}")
+    return 0 if result.success else 1
+
+
 def _demo(args) -> int:
-    """The most complete job the package has: the preset car, its tire and its design box."""
-    from campaigns.figures import tire_curves_png
+    """The most complete job the package has: preset car, tire, manoeuvre, QSS and a full
+    14-DOF minimum-lap-time solve with its design gradient and the paper's figures."""
+    from campaigns.figures import simulation_png, solution_pngs, tire_curves_png
+    from fullmodel import LapTimeProblem, load_track, load_vehicle, qss_lap, simulate
     from fullmodel.tire import MagicFormula
-    from fullmodel.vehicle import CATALOGUE, apply_design, design_values, load_vehicle
+    from fullmodel.vehicle import CATALOGUE
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     vehicle = load_vehicle("yu2018-f3-electric")
-    print(f"[1/3] vehicle preset {vehicle.name}: {len(vehicle.sources)} values with sources")
-    tire = MagicFormula.from_tir(vehicle.tires.front)
-    print("[2/3] front tire")
-    print("      " + tire.summary().replace("\n", "\n      "))
-    png = tire_curves_png(tire, out / "tire_curves.png")
-    print(f"      curves written to {png}")
-    values = design_values(vehicle)
-    print(f"[3/3] design catalogue: {len(CATALOGUE)} variables; a design at the box corners:")
-    low = {
-        n: v.low
-        for n, v in CATALOGUE.items()
-        if not v.categorical and n not in ("base_speed_rpm", "cpsr", "gear_ratio")
-    }
-    varied = apply_design(vehicle, low)
-    for name in ("cog_to_front_axle", "power_rear_kw", "unsprung_mass_front"):
-        print(f"      {name:24s} {values[name]:>10g} -> {design_values(varied, [name])[name]:g}")
     print(
-        f"      body mass {vehicle.mass.body_mass:g} kg -> {varied.mass.body_mass:g} kg "
-        "(Table III rule)"
+        f"[1/5] vehicle {vehicle.name}: {len(vehicle.sources)} sourced values, "
+        f"{len(CATALOGUE)} design variables in the catalogue",
+        flush=True,
     )
+    tire = MagicFormula.from_tir(vehicle.tires.front)
+    print("[2/5] front tire\n      " + tire.summary().replace("\n", "\n      "))
+    print(f"      curves: {tire_curves_png(tire, out / 'tire_curves.png')}", flush=True)
+    df = simulate(vehicle, "step_steer")
+    df.to_csv(out / "step_steer.csv", index=False)
+    last = df.iloc[-1]
+    print(
+        f"[3/5] 14-DOF step steer: yaw rate {last.yaw_rate:.3f} rad/s, roll "
+        f"{last.roll:.4f} rad at {last.vx:.1f} m/s; {simulation_png(df, out / 'step_steer.png')}",
+        flush=True,
+    )
+    circuit = load_track("chicane-circuit")
+    q = qss_lap(vehicle, circuit)
+    print(
+        f"[4/5] QSS lap of {circuit.name} ({circuit.length:.0f} m): {q.lap_time_s:.2f} s on the "
+        "centre line",
+        flush=True,
+    )
+    print(
+        "[5/5] minimum-lap-time solve, 14-DOF, chicane-short, Hermite-Simpson 20 m ...", flush=True
+    )
+    problem = LapTimeProblem(
+        vehicle,
+        "chicane-short",
+        spacing=20.0,
+        design_variables=["wheel_inertia", "cog_to_front_axle"],
+    )
+    result = problem.solve()
+    print(
+        f"      lap {result.lap_time_s:.3f} s, {result.status}, {result.iterations} iterations, "
+        f"{result.solve_time_s:.1f} s"
+    )
+    for name, value in result.gradient.items():
+        print(f"      d lap time / d {name} = {value:.4g}")
+    result.save(out / "chicane-short")
+    for png in solution_pngs(result, problem.track, out / "figures"):
+        print(f"      {png}")
     print(f"done: output in {out}/")
-    return 0
+    return 0 if result.success else 1
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -156,6 +245,29 @@ def _parser() -> argparse.ArgumentParser:
         dest="design_command", required=True
     )
     design.add_parser("list", help="list design variables").set_defaults(func=_design_list)
+
+    track = sub.add_parser("track", help="inspect tracks").add_subparsers(
+        dest="track_command", required=True
+    )
+    tshow = track.add_parser("show", help="summary and a PNG of a track")
+    tshow.add_argument("track", help="built-in name (chicane-circuit, ...) or CSV file")
+    tshow.add_argument("--out", default=".", help="folder for the PNG")
+    tshow.set_defaults(func=_track_show)
+
+    solve = sub.add_parser("solve", help="one full minimum-lap-time solve")
+    solve.add_argument("--track", default="chicane-circuit")
+    solve.add_argument("--vehicle", default="yu2018-f3-electric")
+    solve.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
+    solve.add_argument("--spacing", type=float, default=20.0, help="mesh spacing [m]")
+    solve.add_argument(
+        "--scheme", default="hermite-simpson", choices=["hermite-simpson", "trapezoidal"]
+    )
+    solve.add_argument("--free", help="design variables to refine, comma separated")
+    solve.add_argument("--json", help="write the result summary here")
+    solve.add_argument("--plot", help="folder for the paper's figures")
+    solve.add_argument("--time-limit", type=float, default=1800.0, help="solver wall time [s]")
+    solve.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
+    solve.set_defaults(func=_solve)
 
     sim = sub.add_parser("simulate", help="open-loop manoeuvre of the 14-DOF model")
     sim.add_argument(

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["tire_curves_png", "simulation_png"]
+__all__ = ["tire_curves_png", "simulation_png", "track_png", "solution_pngs"]
 
 
 def tire_curves_png(tire, path: Path, *, vx: float = 20.0) -> Path:
@@ -66,3 +66,81 @@ def simulation_png(df, path: Path) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _edges(ax, track):
+    xl, yl = track.to_global(track.s, track.width_left)
+    xr, yr = track.to_global(track.s, -track.width_right)
+    ax.plot(xl, yl, "k", lw=0.6)
+    ax.plot(xr, yr, "k", lw=0.6)
+
+
+def track_png(track, path: Path) -> Path:
+    """The centre line and edges, coloured by curvature."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
+    sc = ax.scatter(track.x, track.y, c=track.curvature, s=3, cmap="coolwarm")
+    _edges(ax, track)
+    fig.colorbar(sc, ax=ax, label="curvature [1/m]")
+    ax.set(
+        aspect="equal", xlabel="x [m]", ylabel="y [m]", title=f"{track.name}: {track.length:.0f} m"
+    )
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return Path(path)
+
+
+def solution_pngs(result, track, folder: Path) -> list[Path]:
+    """The paper's figures: racing line (Fig. 8), speed and steering (Fig. 9), normal loads
+    (Fig. 10) and average tire forces per corner (eqs. 71-72, Fig. 11)."""
+    plt = _plt()
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tr = result.trajectory
+    out = []
+    fig, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
+    _edges(ax, track)
+    x, y = track.to_global(tr["s"].to_numpy(), tr["n"].to_numpy())
+    sc = ax.scatter(x, y, c=tr["vx"] * 3.6, s=4, cmap="viridis")
+    fig.colorbar(sc, ax=ax, label="speed [km/h]")
+    ax.set(aspect="equal", title=f"racing line, lap {result.lap_time_s:.3f} s")
+    out.append(folder / "racing_line.png")
+    fig.savefig(out[-1], dpi=100)
+    plt.close(fig)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
+    a1.plot(tr["s"], tr["vx"] * 3.6)
+    a1.set(ylabel="speed [km/h]")
+    a2.plot(tr["s"], np.degrees(tr["steer"]))
+    a2.set(ylabel="steering input [deg]", xlabel="s [m]")
+    out.append(folder / "speed_steering.png")
+    fig.savefig(out[-1], dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(9, 4), constrained_layout=True)
+    for c in ("fr", "fl", "rr", "rl"):
+        ax.plot(tr["s"], tr[f"fz_{c}"], label=c)
+    ax.set(xlabel="s [m]", ylabel="normal load [N]")
+    ax.legend()
+    out.append(folder / "normal_loads.png")
+    fig.savefig(out[-1], dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    corners = ["fr", "fl", "rr", "rl"]
+    mean = [float(np.mean(np.hypot(tr[f"fx_{c}"], tr[f"fy_{c}"]))) for c in corners]  # eq. 71
+    total = float(
+        np.mean(np.sqrt(sum(tr[f"fx_{c}"] ** 2 + tr[f"fy_{c}"] ** 2 for c in corners) / 4))
+    )  # eq. 72
+    ax.bar(corners + ["all"], mean + [total])
+    ax.set(ylabel="average tire force [N]", title="eqs. (71)-(72)")
+    out.append(folder / "tire_forces.png")
+    fig.savefig(out[-1], dpi=100)
+    plt.close(fig)
+    return out

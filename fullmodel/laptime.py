@@ -398,6 +398,10 @@ class LapTimeProblem:
             )
         if self.options["hessian"] == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"
+        if self.options["jacobian"] == "finite-difference":
+            # the paper's method: IPOPT's finite-difference constraint Jacobian (on CasADi's
+            # sparsity pattern); combine with hessian="limited-memory" as in section IV-C
+            opts["ipopt.jacobian_approximation"] = "finite-difference-values"
         solver = ca.nlpsol("laptime", "ipopt", nlp, opts)
         layout = dict(
             nx=nx,
@@ -415,7 +419,7 @@ class LapTimeProblem:
 
     # ------------------------------------------------------------------ guesses and bounds
     def _bounds(self, layout, free, free_bounds):
-        nx, nu, n_nodes, N = layout["nx"], layout["nu"], layout["n_nodes"], layout["N"]
+        nx, n_nodes, N = layout["nx"], layout["n_nodes"], layout["N"]
         s = self.s[:n_nodes]
         wl, wr = self.track.width_at(s)
         half = self._half_width()
@@ -487,7 +491,7 @@ class LapTimeProblem:
         return x
 
     def _qss_guess(self, layout, p):
-        n_nodes, N = layout["n_nodes"], layout["N"]
+        n_nodes = layout["n_nodes"]
         v0 = None if self.track.closed else self._start_vector()[OCP_STATES.index("vx")]
         qss = qss_lap(self.vehicle, self.track, s=self.s, start_speed=v0)
         speed = np.maximum(qss.speed, 1.0)
@@ -534,7 +538,7 @@ class LapTimeProblem:
 
     def _guess_from(self, result: LapTimeResult, layout) -> np.ndarray:  # noqa: C901
         traj = result.trajectory
-        n_nodes, N = layout["n_nodes"], layout["N"]
+        n_nodes = layout["n_nodes"]
         src_s = traj["s"].to_numpy()
         length = self.track.length
 
@@ -590,7 +594,8 @@ class LapTimeProblem:
             lo, hi = (bounds or {}).get(name, (var.low, var.high))
             if not lo < hi:
                 raise ProblemError(
-                    f"refine bounds for {name!r}: `low < high` must hold, but got low={lo}, high={hi}"
+                    f"refine bounds for {name!r}: `low < high` must hold, "
+                    f"but got low={lo}, high={hi}"
                 )
             box[name] = (lo, hi)
         return self._run(design or {}, free, box, warm_start)

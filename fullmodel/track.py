@@ -266,7 +266,8 @@ def _check_geometry(track: Track, u_pts, where, half_width: float) -> None:
         if hit.any():
             k2 = int(j[np.flatnonzero(hit)[0]])
             raise _fail(
-                f"{track.name}: the centre line crosses itself near {where(_nearest_point(u_pts, track, i))} "
+                f"{track.name}: the centre line crosses itself near "
+                f"{where(_nearest_point(u_pts, track, i))} "
                 f"(s = {track.s[i]:.1f} m and s = {track.s[k2 % len(track.s)]:.1f} m)"
             )
 
