@@ -315,8 +315,8 @@ class LapTimeProblem:
         return ca.vertcat(xd[0] - full[5] * full[1], xd[1] + full[5] * full[0], xd[2:14])
 
     # ------------------------------------------------------------------ NLP
-    def _solver_for(self, free: tuple):
-        key = (free, self.options["hessian"], self.options["jacobian"])
+    def _solver_for(self, free: tuple, warm: bool = False):
+        key = (free, self.options["hessian"], self.options["jacobian"], warm)
         if key in self._solvers:
             return self._solvers[key]
         nx, nu, N = len(OCP_STATES), len(CONTROL_NAMES), self.n_intervals
@@ -395,6 +395,18 @@ class LapTimeProblem:
                 jit_cleanup=True,
                 jit_temp_suffix=True,
                 jit_options={"flags": self.options.get("jit_flags", ["-O1"]), "verbose": False},
+            )
+        if warm:
+            # primal-dual warm start from a solution on the same mesh: start IPOPT near the
+            # solution (small barrier, multipliers kept, bounds pushed only slightly)
+            opts.update(
+                {
+                    "ipopt.warm_start_init_point": "yes",
+                    "ipopt.warm_start_bound_push": 1e-6,
+                    "ipopt.warm_start_slack_bound_push": 1e-6,
+                    "ipopt.warm_start_mult_bound_push": 1e-6,
+                    "ipopt.mu_init": 1e-4,
+                }
             )
         if self.options["hessian"] == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"
@@ -604,15 +616,30 @@ class LapTimeProblem:
         p = self.model.params(design)
         solver, layout = self._solver_for(free)
         lbx, ubx = self._bounds(layout, free, box)
-        if warm_start is not None:
-            w0 = self._guess_from(warm_start, layout)
+        duals = {}
+        raw = getattr(warm_start, "raw", None) or {}
+        same_mesh = (
+            warm_start is not None
+            and warm_start.free == free
+            and len(raw.get("x", ())) == len(lbx)
+            and warm_start.n_nodes == layout["n_nodes"]
+            and warm_start.track == self.track.name
+        )
+        if same_mesh:
+            # same mesh and variables: reuse the primal and dual solution as it stands
+            solver, layout = self._solver_for(free, warm=True)
+            w0 = raw["x"].copy()
+            w0[len(w0) - len(free) :] = [p[self.design_variables.index(f)] for f in free]
+            duals = dict(lam_x0=raw["lam_x"], lam_g0=raw["lam_g"])
         else:
-            w0, _ = self._qss_guess(layout, p)
-        pf0 = [p[self.design_variables.index(f)] for f in free]
-        w0 = np.concatenate([w0, pf0])
+            if warm_start is not None:
+                w0 = self._guess_from(warm_start, layout)
+            else:
+                w0, _ = self._qss_guess(layout, p)
+            w0 = np.concatenate([w0, [p[self.design_variables.index(f)] for f in free]])
         w0 = np.clip(w0, lbx, ubx)
         t0 = time.perf_counter()
-        sol = solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"])
+        sol = solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
         elapsed = time.perf_counter() - t0
         stats = solver.stats()
         status = stats.get("return_status", "unknown")

@@ -149,3 +149,21 @@ def test_track_narrower_than_the_car_is_refused(car):
     narrow = track_from_points(x, 0 * x, w, w, name="alley", closed=False, smoothing=0.0)
     with pytest.raises(ProblemError, match="narrower than the car"):
         fm.LapTimeProblem(car, narrow)
+
+
+def test_paper_trends_unsprung_inertia_and_mass_centre(car):
+    """Table IV: more unsprung rotational inertia, a slower lap (monotonically); section VI-A:
+    an optimised mass-centre position beats the preset's."""
+    problem = fm.LapTimeProblem(
+        car, "chicane-short", spacing=20.0, design_variables=["wheel_inertia", "cog_to_front_axle"]
+    )
+    laps, previous = [], None
+    for inertia in (0.5, 0.75, 1.0, 1.25):
+        result = problem.solve({"wheel_inertia": inertia}, warm_start=previous)
+        assert result.success, result.status
+        laps.append(result.lap_time_s)
+        previous = result
+    assert all(b > a for a, b in zip(laps, laps[1:], strict=False)), laps
+    base = problem.solve()
+    refined = problem.refine(free=["cog_to_front_axle"], warm_start=base)
+    assert refined.success and refined.lap_time_s < base.lap_time_s - 1e-3
