@@ -3,6 +3,7 @@
 Sections (run any subset; each prints rows as they finish):
 
 ``mesh``     default circuit: Hermite-Simpson at 20 and 10 m, trapezoidal at 10 and 5 m
+``fine``     default circuit, Hermite-Simpson at 4 m
 ``catalunya`` ../shared/tracks/Catalunya.csv: cold solve, then warm from a design 2% away in
              gear ratio
 ``paper``    chicane-short: exact derivatives vs the paper's method (finite-difference Jacobian
@@ -44,6 +45,13 @@ def mesh(car, args):
             car, "chicane-circuit", spacing=spacing, scheme=scheme, max_iter=2000
         )
         row(f"chicane-circuit {scheme} {spacing:g} m", problem, problem.solve())
+
+
+def fine(car, args):
+    problem = fm.LapTimeProblem(
+        car, "chicane-circuit", spacing=4.0, max_iter=2000, max_wall_time=args.wall
+    )
+    row("chicane-circuit hermite-simpson 4 m", problem, problem.solve())
 
 
 def catalunya(car, args):
@@ -99,7 +107,10 @@ def circuits(car, args):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
-        "sections", nargs="*", default=["paper"], choices=["mesh", "catalunya", "paper", "circuits"]
+        "sections",
+        nargs="*",
+        default=["paper"],
+        choices=["mesh", "fine", "catalunya", "paper", "circuits"],
     )
     ap.add_argument("--spacing", type=float, default=20.0)
     ap.add_argument("--wall", type=float, default=1800.0, help="wall-time limit per solve [s]")

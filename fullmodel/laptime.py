@@ -152,7 +152,8 @@ class LapTimeProblem:
     [m] (mesh), ``scheme`` (one of :data:`SCHEMES`), ``start_state`` (open tracks: a dict of
     state values, default a standing start), ``hessian`` ("exact" or "limited-memory"),
     ``jacobian`` ("exact" or "finite-difference": the paper's method), ``tol`` (IPOPT),
-    ``max_iter``, ``max_wall_time`` [s].
+    ``max_iter``, ``max_wall_time`` [s], ``mu_strategy`` (IPOPT's barrier update: "adaptive",
+    measured 2-3x fewer iterations than "monotone" here, with a monotone retry on failure).
     """
 
     def __init__(
@@ -176,6 +177,7 @@ class LapTimeProblem:
         print_level: int = 0,
         jit: bool = False,
         jit_flags=("-O1",),
+        mu_strategy: str = "adaptive",
     ):
         if scheme not in SCHEMES:
             raise ProblemError(f"scheme = {scheme!r}; expected one of {', '.join(SCHEMES)}")
@@ -206,6 +208,7 @@ class LapTimeProblem:
             print_level=print_level,
             jit=jit,
             jit_flags=list(jit_flags),
+            mu_strategy=mu_strategy,
         )
         self.limits = dict(
             fz_min=fz_min,
@@ -315,8 +318,9 @@ class LapTimeProblem:
         return ca.vertcat(xd[0] - full[5] * full[1], xd[1] + full[5] * full[0], xd[2:14])
 
     # ------------------------------------------------------------------ NLP
-    def _solver_for(self, free: tuple, warm: bool = False):
-        key = (free, self.options["hessian"], self.options["jacobian"], warm)
+    def _solver_for(self, free: tuple, warm: bool = False, mu_strategy: str | None = None):
+        mu_strategy = mu_strategy or self.options["mu_strategy"]
+        key = (free, self.options["hessian"], self.options["jacobian"], warm, mu_strategy)
         if key in self._solvers:
             return self._solvers[key]
         nx, nu, N = len(OCP_STATES), len(CONTROL_NAMES), self.n_intervals
@@ -385,7 +389,7 @@ class LapTimeProblem:
             "ipopt.max_iter": self.options["max_iter"],
             "ipopt.max_wall_time": self.options["max_wall_time"],
             "ipopt.linear_solver": "mumps",
-            "ipopt.mu_strategy": "monotone",
+            "ipopt.mu_strategy": mu_strategy,
             "ipopt.sb": "yes",
         }
         if self.options.get("jit"):
@@ -640,8 +644,14 @@ class LapTimeProblem:
         w0 = np.clip(w0, lbx, ubx)
         t0 = time.perf_counter()
         sol = solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
-        elapsed = time.perf_counter() - t0
         stats = solver.stats()
+        if not stats.get("success", False) and self.options["mu_strategy"] == "adaptive":
+            # the adaptive barrier update is 2-3x faster here but not always robust
+            # (OCP_NOTES): retry once from the same start with the monotone update
+            retry, _ = self._solver_for(free, warm=bool(duals), mu_strategy="monotone")
+            sol = retry(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
+            stats = retry.stats()
+        elapsed = time.perf_counter() - t0
         status = stats.get("return_status", "unknown")
         success = bool(stats.get("success", False))
         w = np.asarray(sol["x"]).ravel()
