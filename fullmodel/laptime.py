@@ -37,7 +37,7 @@ import pandas as pd
 
 from fullmodel.errors import ChicaneError, UnknownNameError, close_matches_hint
 from fullmodel.model import CONTROL_NAMES, SIGNAL_NAMES, STATE_NAMES, VehicleModel
-from fullmodel.qss import qss_lap
+from fullmodel.qss import envelope, qss_lap
 from fullmodel.simulation import static_equilibrium
 from fullmodel.track import Track, load_track
 from fullmodel.vehicle import CATALOGUE, Vehicle
@@ -509,7 +509,10 @@ class LapTimeProblem:
     def _qss_guess(self, layout, p):
         n_nodes = layout["n_nodes"]
         v0 = None if self.track.closed else self._start_vector()[OCP_STATES.index("vx")]
-        qss = qss_lap(self.vehicle, self.track, s=self.s, start_speed=v0)
+        if getattr(self, "_envelope", None) is None:
+            # the initial guess only: the preset's envelope serves every design of the problem
+            self._envelope = envelope(self.vehicle)
+        qss = qss_lap(self.vehicle, self.track, s=self.s, start_speed=v0, env=self._envelope)
         speed = np.maximum(qss.speed, 1.0)
         ax = qss.ax
         design = dict(zip(self.design_variables, p, strict=True))
@@ -552,7 +555,7 @@ class LapTimeProblem:
             parts += [XM.ravel(order="F"), UM.ravel(order="F"), AM.ravel(order="F")]
         return np.concatenate(parts)
 
-    def _guess_from(self, result: LapTimeResult, layout) -> np.ndarray:  # noqa: C901
+    def _guess_from(self, result: LapTimeResult, layout) -> np.ndarray:
         traj = result.trajectory
         n_nodes = layout["n_nodes"]
         src_s = traj["s"].to_numpy()

@@ -14,6 +14,7 @@ the closed loop is one ODE integrated by CVODES in a single call over the output
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -140,7 +141,6 @@ class Maneuver:
 
 def _keyed(factory):
     """Give the manoeuvres a factory makes a key, so that their integrators can be reused."""
-    import functools
 
     @functools.wraps(factory)
     def make(**options):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -38,7 +37,6 @@ def test_envelope_is_physical(car, env):
     assert env.lateral[-1] > env.lateral[0]
     # power-limited traction falls with speed; P_max / (m v) bounds it
     v = env.speed[-1]
-    assert env.traction[-1] * car.powertrain.total_power_kw * 0 == 0
     assert env.traction[-1] < 1000 * car.powertrain.total_power_kw / (500.0 * v)
     # top speed from N_max = n_b beta through the gear
     pt = car.powertrain
@@ -46,11 +44,9 @@ def test_envelope_is_physical(car, env):
     assert env.top_speed < n_max * 2 * math.pi / 60 / pt.front.gear_ratio * 0.3
 
 
-def test_standing_start_profile_accelerates_and_lap_is_fast_to_compute(car, env):
+def test_standing_start_profile_accelerates(car, env):
     track = fm.load_track("straight:500")
-    t0 = time.perf_counter()
     result = qss_lap(car, track, env=env)
-    assert time.perf_counter() - t0 >= 0  # (timing is a benchmark, not a test)
     assert result.speed[0] == pytest.approx(0.5)
     assert np.all(np.diff(result.speed) >= -1e-9)  # no braking needed on an open straight
     assert 7.0 < result.lap_time_s < 20.0
