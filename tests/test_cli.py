@@ -54,3 +54,49 @@ def test_simulate_bad_design_value_is_one_line(capsys):
     assert main(["simulate", "bump", "--set", "spring_stiffness_front=-5"]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "spring_stiffness_front" in err
+
+
+def test_solve_prints_and_writes_the_json_keys(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "r.json"
+    code = main(
+        [
+            "solve",
+            "--track",
+            "skidpad:25",
+            "--spacing",
+            "10",
+            "--set",
+            "wheel_inertia=0.6",
+            "--json",
+            str(out),
+            "--plot",
+            str(tmp_path / "fig"),
+        ]
+    )
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "lap time" in text and "Solve_Succeeded" in text
+    data = json.loads(out.read_text())
+    for key in (
+        "lap_time_s",
+        "success",
+        "status",
+        "iterations",
+        "solve_time_s",
+        "build_time_s",
+        "n_nodes",
+        "design",
+        "gradient",
+    ):
+        assert key in data
+    assert data["design"] == {"wheel_inertia": 0.6} and "wheel_inertia" in data["gradient"]
+    assert (tmp_path / "fig" / "racing_line.png").is_file()
+
+
+def test_track_show_and_bad_track(tmp_path, capsys):
+    assert main(["track", "show", "chicane-short", "--out", str(tmp_path)]) == 0
+    assert "closed" in capsys.readouterr().out
+    assert main(["track", "show", str(tmp_path / "missing.csv")]) == 2
+    assert "track file not found" in capsys.readouterr().err
