@@ -229,7 +229,6 @@ class LapTimeProblem:
                 f"wide, narrower than the car ({2 * half:.2f} m with wheels)"
             )
         self.n_intervals = len(self.s) - 1
-        self.start_state = start_state
         eq = static_equilibrium(self.model, 30.0)
         self._ref = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
         for name in (

@@ -42,7 +42,7 @@ import numpy as np
 
 from fullmodel import chassis, powertrain
 from fullmodel.errors import UnknownNameError, VehicleError, close_matches_hint
-from fullmodel.tire import MagicFormula, read_tir
+from fullmodel.tire import MagicFormula
 from fullmodel.vehicle import CATALOGUE, Vehicle
 
 __all__ = [
@@ -259,13 +259,14 @@ class VehicleModel:
         tir_vals = []
         for t in tire_of:
             c = t.parameters.values
-            path_tir = t.parameters.source
-            tf = read_tir(path_tir)
-            kt = tf.number("VERTICAL_STIFFNESS") if tf.has("VERTICAL_STIFFNESS") else None
+            vert = t.parameters.vertical
+            kt = vert.get("VERTICAL_STIFFNESS")
             if kt is None or kt <= 0:
-                raise VehicleError(f"{path_tir}: VERTICAL_STIFFNESS is needed by the 14-DOF model")
-            ct = tf.number("VERTICAL_DAMPING") if tf.has("VERTICAL_DAMPING") else 0.0
-            reff = tuple(tf.number(k) if tf.has(k) else None for k in ("BREFF", "DREFF", "FREFF"))
+                raise VehicleError(
+                    f"{t.parameters.source}: VERTICAL_STIFFNESS is needed by the 14-DOF model"
+                )
+            ct = vert.get("VERTICAL_DAMPING", 0.0)
+            reff = tuple(vert.get(k) for k in ("BREFF", "DREFF", "FREFF"))
             tir_vals.append(dict(kt=kt, ct=ct, R0=c["UNLOADED_RADIUS"], Fz0=c["FNOMIN"], reff=reff))
 
         # design ride height: zero jounce at rest (preloaded springs)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fullmodel.powertrain import RPM_TO_RAD_S, motor_peak_torque
+from fullmodel.powertrain import RPM_TO_RAD_S, motor_peak_torque, powertrain_mass
 from fullmodel.tire import MagicFormula
 from fullmodel.track import Track
 from fullmodel.vehicle import Vehicle
@@ -73,18 +73,11 @@ def _peak_table(tire: MagicFormula, loads: np.ndarray):
     return fy_peak, fx_peak
 
 
-def envelope(vehicle: Vehicle, *, masses=None, n_speed: int = 121) -> Envelope:
-    """The g-g-speed envelope of ``vehicle`` (``masses``: total mass and axle split override)."""
-    from fullmodel.powertrain import powertrain_mass
-
+def envelope(vehicle: Vehicle, *, n_speed: int = 121) -> Envelope:
+    """The g-g-speed envelope of ``vehicle`` on ``n_speed`` speeds up to the top speed."""
     g = vehicle.gravity
     geo = vehicle.geometry
     m_pt = powertrain_mass(vehicle)
-    m = (
-        vehicle.mass.body_mass + m_pt + sum(vehicle.mass.unsprung_mass)
-        if masses is None
-        else masses
-    )
     L = geo.wheelbase
     # static axle loads (sprung CoG at lf; unsprung masses at their axles)
     sprung = vehicle.mass.body_mass + (m_pt if vehicle.powertrain.mounting == "on-board" else 0.0)

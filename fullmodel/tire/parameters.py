@@ -91,6 +91,8 @@ _SI_UNITS = {
 }
 
 _RANGE_KEYS = ("FZMIN", "FZMAX", "KPUMIN", "KPUMAX", "ALPMIN", "ALPMAX", "CAMMIN", "CAMMAX")
+# vertical and rolling-radius data: not used by the force equations, kept for vehicle models
+_VERTICAL_KEYS = ("VERTICAL_STIFFNESS", "VERTICAL_DAMPING", "BREFF", "DREFF", "FREFF")
 
 
 @dataclass(frozen=True)
@@ -99,7 +101,8 @@ class TireParameters:
 
     ``values`` maps every coefficient the equations read to a number; ``defaulted`` lists the
     keys that were absent from the file and took their neutral default (0, or 1 for scaling
-    factors). ``ranges`` holds the validity ranges (FZMIN ... CAMMAX) that are present.
+    factors). ``ranges`` holds the validity ranges (FZMIN ... CAMMAX) that are present, and
+    ``vertical`` the vertical stiffness, damping and rolling-radius keys that are present.
     """
 
     version: str
@@ -108,6 +111,7 @@ class TireParameters:
     defaulted: tuple[str, ...] = ()
     ranges: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     tyreside: str = ""
+    vertical: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
 
     def __getitem__(self, key: str) -> float:
         return self.values[key]
@@ -213,6 +217,7 @@ def parameters_from_tir(tir: TirFile) -> TireParameters:
     if values["LFZO"] <= 0:
         raise TireFileError(f"{tir.where('LFZO')}: LFZO = {values['LFZO']:g} must be > 0")
     ranges = {k: tir.number(k) for k in _RANGE_KEYS if tir.has(k)}
+    vertical = {k: tir.number(k) for k in _VERTICAL_KEYS if tir.has(k)}
     return TireParameters(
         version=version,
         source=tir.path,
@@ -220,4 +225,5 @@ def parameters_from_tir(tir: TirFile) -> TireParameters:
         defaulted=tuple(defaulted),
         ranges=MappingProxyType(ranges),
         tyreside=(tir.string("TYRESIDE") or "").strip().upper(),
+        vertical=MappingProxyType(vertical),
     )
