@@ -1,0 +1,108 @@
+"""Turning a results table into training arrays, with the checks that name the bad column."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .box import DesignBox, SurrogateError
+
+__all__ = ["gradient_column", "TrainingData", "prepare_regression", "prepare_classification"]
+
+
+def gradient_column(target: str, name: str) -> str:
+    """Column holding ``d target / d name`` in physical units, e.g. ``"dlap_time/dm_s"``."""
+    return f"d{target}/d{name}"
+
+
+@dataclass(frozen=True)
+class TrainingData:
+    U: np.ndarray  # (n, d) designs in the unit box
+    y: np.ndarray  # (n,) outcome (regression) or 0/1 labels (classification)
+    G: np.ndarray | None  # (n, d) outcome gradients w.r.t. the unit coordinates, or None
+    digest: str  # sha256 of the arrays: identifies the training set in saved metadata
+
+
+def _digest(*arrays) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        if a is not None:
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def _check_frame(df, what: str) -> pd.DataFrame:
+    if not isinstance(df, pd.DataFrame):
+        raise SurrogateError(f"{what} must be a pandas DataFrame, but got {type(df).__name__}")
+    if len(df) == 0:
+        raise SurrogateError(f"{what} is empty: no rows to learn from")
+    return df
+
+
+def _feasible_mask(df: pd.DataFrame, column: str | None) -> np.ndarray:
+    if column is None or column not in df.columns:
+        return np.ones(len(df), dtype=bool)
+    col = df[column]
+    if col.isna().any():
+        raise SurrogateError(f"column {column!r} has missing values; expected True/False per row")
+    return col.to_numpy().astype(bool)
+
+
+def prepare_regression(
+    df, box: DesignBox, target: str, *, gradients: bool | str = "auto",
+    feasible_column: str | None = "feasible",
+) -> TrainingData:
+    """Rows that solved and are feasible, as unit-box inputs, outcome and unit-box gradients.
+
+    ``gradients="auto"`` uses the gradient columns when all of them are present. NaN in the
+    outcome or a gradient of a used row is an error that names the column.
+    """
+    df = _check_frame(df, "training table")
+    if target not in df.columns:
+        raise SurrogateError(
+            f"training table has no outcome column {target!r}; it has {list(df.columns)}"
+        )
+    rows = _feasible_mask(df, feasible_column)
+    if not rows.any():
+        raise SurrogateError(
+            f"training table has no feasible rows (column {feasible_column!r} is all False)"
+        )
+    sub = df.loc[rows]
+    X = box.as_array(sub, what="training table")
+    y = sub[target].to_numpy(dtype=float)
+    if not np.all(np.isfinite(y)):
+        raise SurrogateError(
+            f"column {target!r} has {int((~np.isfinite(y)).sum())} NaN or infinite values "
+            "in feasible rows; expected a finite outcome for every feasible design"
+        )
+    gcols = [gradient_column(target, n) for n in box.names]
+    present = [c for c in gcols if c in df.columns]
+    use_g = gradients is True or (gradients == "auto" and len(present) == len(gcols))
+    G = None
+    if use_g:
+        missing = [c for c in gcols if c not in df.columns]
+        if missing:
+            raise SurrogateError(f"gradients requested but the table lacks columns {missing}")
+        Gx = sub[gcols].to_numpy(dtype=float)
+        bad = ~np.isfinite(Gx)
+        if bad.any():
+            j = int(np.argwhere(bad)[0][1])
+            raise SurrogateError(f"gradient column {gcols[j]!r} has NaN or infinite values")
+        G = Gx * box.unit_jacobian(X)
+    U = box.to_unit(X)
+    return TrainingData(U=U, y=y, G=G, digest=_digest(U, y, G))
+
+
+def prepare_classification(df, box: DesignBox, column: str) -> TrainingData:
+    """All rows, labelled 1 when the design solved and is feasible."""
+    df = _check_frame(df, "training table")
+    if column not in df.columns:
+        raise SurrogateError(
+            f"training table has no feasibility column {column!r}; it has {list(df.columns)}"
+        )
+    labels = _feasible_mask(df, column).astype(float)
+    U = box.to_unit(box.as_array(df, what="training table"))
+    return TrainingData(U=U, y=labels, G=None, digest=_digest(U, labels))

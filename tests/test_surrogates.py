@@ -1,0 +1,225 @@
+"""Surrogates: accuracy and calibration on classic smooth functions, gradients, persistence.
+
+Accuracy tolerances are the issue's contract (R2 >= 0.98, 90% intervals covering 80-97% of
+held-out points, >= 30% lower RMSE with gradients at equal sample count), checked on 2000
+held-out points per function with fixed seeds, so a regression in the model or its calibration
+fails here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from smooth_functions import FUNCTIONS, gradient, sample
+
+import surrogates as S  # noqa: N812 - short alias, used throughout
+
+
+def table(name, n, seed, grads=False, target="y"):
+    fn, bounds = FUNCTIONS[name]
+    box = S.DesignBox.from_bounds(bounds)
+    X = sample(bounds, n, seed)
+    df = pd.DataFrame(X, columns=box.names)
+    df[target] = fn(X)
+    if grads:
+        G = gradient(fn, X)
+        for j, nm in enumerate(box.names):
+            df[S.gradient_column(target, nm)] = G[:, j]
+    return box, df
+
+
+def held_out(name, n=2000, seed=12345):
+    fn, bounds = FUNCTIONS[name]
+    X = sample(bounds, n, seed)
+    return X, fn(X)
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    """Deep ensembles fitted once per function (values only), reused by several tests."""
+    out = {}
+    for name in FUNCTIONS:
+        box, df = table(name, 100, seed=0)
+        out[name] = (box, df, S.DeepEnsemble(box, target="y", seed=0).fit(df))
+    return out
+
+
+@pytest.mark.parametrize("name", list(FUNCTIONS))
+def test_ensemble_accuracy_and_coverage(fitted, name):
+    box, _, model = fitted[name]
+    X, y = held_out(name)
+    mean, std = model.predict(X)
+    m = S.metrics(y, mean, std)
+    assert m["r2"] >= 0.98, m
+    assert 0.80 <= m["coverage90"] <= 0.97, m
+    assert box.dim in (6, 8, 10)
+
+
+@pytest.mark.parametrize("name", ["otl", "borehole"])
+def test_gradients_cut_rmse(fitted, name):
+    _, _, plain = fitted[name]
+    box, dfg = table(name, 100, seed=0, grads=True)
+    sob = S.DeepEnsemble(box, target="y", seed=0).fit(dfg)
+    assert sob.metadata["used_gradients"] and not plain.metadata["used_gradients"]
+    X, y = held_out(name)
+    rmse_plain = np.sqrt(np.mean((plain.predict(X, return_std=False) - y) ** 2))
+    rmse_sob = np.sqrt(np.mean((sob.predict(X, return_std=False) - y) ** 2))
+    assert rmse_sob <= 0.7 * rmse_plain, (rmse_sob, rmse_plain)
+    # A Sobolev-trained model also learns the gradient itself: within 10% (Frobenius norm, in
+    # unit-box coordinates so that variables are comparable) of the exact gradient on held-out
+    # points (complex-step reference).
+    fn, _ = FUNCTIONS[name]
+    span = box.high - box.low
+    g_true = gradient(fn, X[:200]) * span
+    g_sur = sob.gradient(X[:200]) * span
+    rel = np.linalg.norm(g_sur - g_true) / np.linalg.norm(g_true)
+    assert rel < 0.10, rel
+
+
+def test_autograd_gradient_matches_finite_differences(fitted):
+    box, _, model = fitted["borehole"]
+    X, _ = held_out("borehole", n=5)
+    g = model.gradient(X)
+    h = 1e-6 * (box.high - box.low)
+    for j in range(box.dim):
+        up, dn = X.copy(), X.copy()
+        up[:, j] += h[j]
+        dn[:, j] -= h[j]
+        fd = (model.predict(up, return_std=False)
+              - model.predict(dn, return_std=False)) / (2 * h[j])
+        np.testing.assert_allclose(g[:, j], fd, rtol=1e-5, atol=1e-8 * np.abs(fd).max())
+
+
+def test_inputs_as_dict_dataframe_and_array_agree(fitted):
+    box, df, model = fitted["otl"]
+    row = df.iloc[:3]
+    a = model.predict(row)[0]
+    b = model.predict(row[list(box.names)].to_numpy())[0]
+    c = model.predict({n: row[n].to_numpy() for n in box.names})[0]
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, c)
+
+
+def test_save_load_round_trip_and_box_check(fitted, tmp_path):
+    box, df, model = fitted["otl"]
+    path = model.save(tmp_path / "m.pkl", validation={"r2": 0.99})
+    back = S.load(path, box=box)
+    X, _ = held_out("otl", n=50)
+    np.testing.assert_array_equal(model.predict(X)[0], back.predict(X)[0])
+    np.testing.assert_array_equal(model.predict(X)[1], back.predict(X)[1])
+    assert back.metadata["training_set_sha256"] == model.metadata["training_set_sha256"]
+    assert back.validation == {"r2": 0.99}
+    assert set(back.versions) == {"chicane", "torch", "scikit-learn"}
+    other = S.DesignBox([v if v.name != "Rf" else S.Variable("Rf", 0.5, 4.0)
+                         for v in box.variables])
+    with pytest.raises(S.SurrogateError, match=r"'Rf': model \[0.5, 3\] vs requested \[0.5, 4\]"):
+        S.load(path, box=other)
+    renamed = S.DesignBox([S.Variable("beta2" if v.name == "beta" else v.name, v.low, v.high)
+                           for v in box.variables])
+    with pytest.raises(S.SurrogateError, match="only in the model: \\['beta'\\]"):
+        S.load(path, box=renamed)
+    (tmp_path / "bad.pkl").write_bytes(b"not a model")
+    with pytest.raises(S.SurrogateError, match="bad.pkl"):
+        S.load(tmp_path / "bad.pkl")
+
+
+def test_gp_and_boosting_baselines_share_the_interface():
+    box, df = table("otl", 100, seed=0)
+    X, y = held_out("otl", n=1000)
+    gp = S.GaussianProcessSurrogate(box, target="y").fit(df)
+    gb = S.GradientBoostingSurrogate(box, target="y").fit(df)
+    mg = S.metrics(y, *gp.predict(X))
+    mb = S.metrics(y, *gb.predict(X))
+    assert mg["r2"] >= 0.98  # a GP on a smooth 6-D function with 100 points
+    assert 0.5 < mb["r2"] < mg["r2"]  # trees are the weak baseline here, as expected
+    assert gp.gradient(X[:3]).shape == (3, box.dim)
+
+
+def test_cross_validation_reports_all_metrics():
+    box, df = table("otl", 60, seed=3)
+    rep = S.cross_validate(S.GaussianProcessSurrogate(box, target="y"), df, folds=5)
+    assert rep.n == 60 and rep.folds == 5
+    assert rep.r2 > 0.95 and 0.7 < rep.kendall_tau <= 1.0 and 0.0 <= rep.coverage90 <= 1.0
+    assert "Kendall tau" in str(rep)
+    with pytest.raises(S.SurrogateError, match="folds"):
+        S.cross_validate(S.GaussianProcessSurrogate(box, target="y"), df, folds=1)
+
+
+def test_metrics_known_answers():
+    y = np.array([1.0, 2.0, 3.0, 4.0])
+    m = S.metrics(y, y, np.full(4, 1e-9))
+    assert m["r2"] == 1.0 and m["rmse"] == 0.0 and m["kendall_tau"] == pytest.approx(1.0)
+    assert m["coverage90"] == 1.0
+    m = S.metrics(y, y[::-1], np.ones(4))
+    assert m["kendall_tau"] == pytest.approx(-1.0)
+
+
+def test_feasibility_classifier_learns_a_boundary():
+    rng = np.random.default_rng(0)
+    box = S.DesignBox.from_bounds({"a": (0, 1), "b": (0, 1), "c": (0, 1)})
+    X = rng.random((200, 3))
+    df = pd.DataFrame(X, columns=box.names)
+    df["feasible"] = X[:, 0] + X[:, 1] < 1.0
+    clf = S.FeasibilityClassifier(box).fit(df)
+    Xt = rng.random((2000, 3))
+    p = clf.predict_proba(Xt)
+    truth = Xt[:, 0] + Xt[:, 1] < 1.0
+    assert np.mean((p > 0.5) == truth) > 0.93
+    assert np.all((p >= 0) & (p <= 1))
+    # Far from the boundary it is confident.
+    assert clf.predict_proba(np.array([[0.05, 0.05, 0.5]]))[0] > 0.9
+    assert clf.predict_proba(np.array([[0.95, 0.95, 0.5]]))[0] < 0.1
+    # One class only: the Laplace estimate, not a boundary.
+    df["feasible"] = True
+    clf1 = S.FeasibilityClassifier(box).fit(df)
+    np.testing.assert_allclose(clf1.predict_proba(Xt[:4]), 201 / 202)
+
+
+def test_regressor_uses_only_feasible_rows_and_names_bad_columns():
+    box, df = table("otl", 40, seed=1)
+    df["feasible"] = True
+    df.loc[:4, "feasible"] = False
+    df.loc[:4, "y"] = np.nan  # infeasible rows may lack an outcome
+    model = S.GaussianProcessSurrogate(box, target="y").fit(df)
+    assert model.metadata["n_train"] == 35
+    bad = df.copy()
+    bad.loc[10, "y"] = np.nan
+    with pytest.raises(S.SurrogateError, match="column 'y' has 1 NaN"):
+        S.GaussianProcessSurrogate(box, target="y").fit(bad)
+    with pytest.raises(S.SurrogateError, match="no outcome column 'lap_time'"):
+        S.GaussianProcessSurrogate(box).fit(df)
+    with pytest.raises(S.SurrogateError, match=r"lacks the design-variable columns \['Rf'\]"):
+        S.GaussianProcessSurrogate(box, target="y").fit(df.drop(columns="Rf"))
+    g = df.copy()
+    for n in box.names:
+        g[S.gradient_column("y", n)] = 1.0
+    g.loc[20, S.gradient_column("y", "beta")] = np.nan
+    with pytest.raises(S.SurrogateError, match="gradient column 'dy/dbeta'"):
+        S.DeepEnsemble(box, target="y").fit(g)
+    with pytest.raises(S.SurrogateError, match="empty"):
+        S.DeepEnsemble(box, target="y").fit(df.iloc[:0])
+    with pytest.raises(S.SurrogateError, match="not fitted"):
+        S.DeepEnsemble(box, target="y").predict(df)
+    with pytest.raises(S.SurrogateError, match="unknown settings \\['hiden'\\]"):
+        S.DeepEnsemble(box, hiden=3)
+
+
+def test_box_validation_and_maps():
+    with pytest.raises(S.SurrogateError, match=r"'a': `low < high` must hold, but got low=2.0"):
+        S.DesignBox.from_bounds({"a": (2, 1)})
+    with pytest.raises(S.SurrogateError, match="empty"):
+        S.DesignBox([])
+    with pytest.raises(S.SurrogateError, match="log variable needs low > 0"):
+        S.DesignBox([S.Variable("k", 0.0, 1.0, log=True)])
+    with pytest.raises(S.SurrogateError, match="finite"):
+        S.DesignBox.from_bounds({"a": (0, np.inf)})
+    box = S.DesignBox([S.Variable("k", 1.0, 100.0, log=True), S.Variable("m", -1.0, 1.0)])
+    U = box.to_unit(np.array([[10.0, 0.0], [1.0, 1.0]]))
+    np.testing.assert_allclose(U, [[0.5, 0.5], [0.0, 1.0]], atol=1e-15)
+    np.testing.assert_allclose(box.from_unit(U), [[10.0, 0.0], [1.0, 1.0]], rtol=1e-14)
+    with pytest.raises(S.SurrogateError, match="column 'm' has NaN"):
+        box.to_unit(np.array([[1.0, np.nan]]))
+    with pytest.raises(S.SurrogateError, match="unknown \\['z'\\]"):
+        box.to_unit({"k": 1.0, "m": 0.0, "z": 3.0})
+    assert S.DesignBox.from_dict(box.to_dict()) == box
