@@ -1,3 +1,27 @@
-"""chicane.explore (built in a later issue)."""
+"""chicane.explore: the Optuna loop over design variables, screened by surrogates.
 
-__all__: list[str] = []
+:class:`SurrogateSampler` is an Optuna sampler (so storages, heartbeats and the dashboard work
+unchanged); :func:`minimize` runs a study with the three outcomes (COMPLETE, COMPLETE but
+infeasible through ``trial.set_constraint``, FAIL with a reason after one retry) and an optional
+gradient-based refinement of the best designs.
+"""
+
+from .errors import ExploreError, Infeasible, SolveFailed
+from .minimize import evaluate_trial, make_sampler, minimize, refine_lbfgsb
+from .sampler import SurrogateSampler, constraints_of, is_feasible
+from .space import as_distributions, numeric_box
+
+__all__ = [
+    "ExploreError",
+    "Infeasible",
+    "SolveFailed",
+    "SurrogateSampler",
+    "as_distributions",
+    "constraints_of",
+    "evaluate_trial",
+    "is_feasible",
+    "make_sampler",
+    "minimize",
+    "numeric_box",
+    "refine_lbfgsb",
+]

@@ -18,6 +18,7 @@ Vectorised over a speed grid; a lap takes a few milliseconds.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -73,6 +74,17 @@ def _peak_table(tire: MagicFormula, loads: np.ndarray):
     return fy_peak, fx_peak
 
 
+@functools.lru_cache(maxsize=16)
+def _tire_peaks(front: str, rear: str):
+    """Peak-force tables of the two tires on a load grid. They depend on the tire files only,
+    not on any design variable, so an outer loop over designs pays for them once (they were
+    90% of a QSS lap's 0.6 s)."""
+    tires = (MagicFormula.from_tir(front), MagicFormula.from_tir(rear))
+    loads = np.linspace(20.0, 4.0 * max(t.fnomin for t in tires), 200)
+    radius = [t.parameters.unloaded_radius for t in tires]
+    return loads, [_peak_table(t, loads) for t in tires], radius
+
+
 def envelope(vehicle: Vehicle, *, n_speed: int = 121) -> Envelope:
     """The g-g-speed envelope of ``vehicle`` on ``n_speed`` speeds up to the top speed."""
     g = vehicle.gravity
@@ -101,15 +113,13 @@ def envelope(vehicle: Vehicle, *, n_speed: int = 121) -> Envelope:
     )
     share_f = k_f / (k_f + k_r)
 
-    tires = (MagicFormula.from_tir(vehicle.tires.front), MagicFormula.from_tir(vehicle.tires.rear))
-    loads = np.linspace(20.0, 4.0 * max(t.fnomin for t in tires), 200)
-    peaks = [_peak_table(t, loads) for t in tires]
+    loads, peaks, unloaded = _tire_peaks(str(vehicle.tires.front), str(vehicle.tires.rear))
 
     def peak(axle, fz, which):
         return np.interp(fz, loads, peaks[axle][which])
 
     pt = vehicle.powertrain
-    radius = [t.parameters.unloaded_radius * 0.97 for t in tires]
+    radius = [r * 0.97 for r in unloaded]
     n_max = [pt.front.base_speed_rpm * pt.front.cpsr, pt.rear.base_speed_rpm * pt.rear.cpsr]
     v_top = min(
         n_max[0] * RPM_TO_RAD_S / pt.front.gear_ratio * radius[0],

@@ -34,6 +34,16 @@ class StackedMLP(torch.nn.Module):
             )
         self.n_members = n_members
 
+    def float32_copy(self) -> StackedMLP:
+        """A single-precision copy for large screening batches (about 2x the throughput; the
+        rounding, ~1e-7 relative, is far below any surrogate's error)."""
+        import copy
+
+        twin = copy.deepcopy(self).float()
+        for p in twin.parameters():
+            p.requires_grad_(False)
+        return twin
+
     def forward(self, u: torch.Tensor) -> torch.Tensor:
         """``u``: unit-box inputs ``(n, d)`` or per member ``(M, n, d)``; returns ``(M, n)``."""
         h = 2.0 * u - 1.0

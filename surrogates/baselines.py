@@ -56,6 +56,18 @@ class GaussianProcessSurrogate(Surrogate):
         mean, std = self.model.predict(U, return_std=True)
         return mean, std
 
+    def loo_rmse(self) -> float:
+        """Leave-one-out RMSE in closed form (Rasmussen & Williams 2006, eq. 5.12) at the
+        fitted hyperparameters: residual_i = [K^-1 y]_i / [K^-1]_ii."""
+        self._check_fitted()
+        from scipy.linalg import cho_solve
+
+        L = self.model.L_
+        Kinv = cho_solve((L, True), np.eye(L.shape[0]))
+        alpha = np.asarray(self.model.alpha_).ravel()
+        resid = alpha / np.diag(Kinv) * float(np.ravel(self.model._y_train_std)[0])
+        return float(np.sqrt(np.mean(resid**2)))
+
     def _state(self):
         return {"model": self.model}
 

@@ -80,6 +80,7 @@ class DeepEnsemble(Surrogate):
         train, val = _masks(n, int(p["n_members"]), float(p["holdout"]), rng)
         if not (warm and self.net is not None):
             self.net = self._new_net()
+        self._net32 = None
         with torch.enable_grad():
             info = train_stacked(self.net, data.U, ys, Gs, train, val,
                                  max_iter=int(p["max_iter"]), l2=float(p["weight_decay"]),
@@ -98,29 +99,46 @@ class DeepEnsemble(Surrogate):
             return 1.0
         oob = (members * val).sum(axis=0)[have] / counts[have]
         resid, spread = y[have] - oob, spread[have]
+        self.metadata["oob_rmse"] = float(np.sqrt(np.mean(resid**2)))
+        self.metadata["oob_n"] = int(have.sum())
         # Variance scaling: the factor that makes the mean squared standardised out-of-bag
         # residual equal to one. Measured against 2000 held-out points on the OTL, borehole,
         # wing-weight and a 6-D quadratic-sine function (100 samples, 2 seeds each) it gave 85-96%
         # coverage of the 90% interval, where the per-point 90% quantile of |z| gave 80-94%.
         return float(max(np.sqrt(np.mean(resid**2) / max(np.mean(spread**2), 1e-300)), 1.0))
 
-    def refit(self, table) -> DeepEnsemble:
-        """Continue training the current weights on a (grown) table: cheaper than ``fit``."""
+    def refit(self, table, *, max_iter: int | None = None) -> DeepEnsemble:
+        """Continue training the current weights on a (grown) table, for at most ``max_iter``
+        L-BFGS iterations: much cheaper than ``fit`` when a few rows were added."""
         if self.net is None:
             return self.fit(table)
         from .table import prepare_regression
 
         data = prepare_regression(table, self.box, self.target, gradients=self.gradients,
                                   feasible_column=self.feasible_column)
-        self._fit(data, warm=True)
+        saved = self.params["max_iter"]
+        if max_iter is not None:
+            self.params["max_iter"] = int(max_iter)
+        try:
+            self._fit(data, warm=True)
+        finally:
+            self.params["max_iter"] = saved
         self.metadata.update({"n_train": int(len(data.y)), "used_gradients": data.G is not None,
                               "training_set_sha256": data.digest})
         return self
 
     # -- prediction ----------------------------------------------------------------------------
+    _BATCH32 = 4096  # batches at least this large are screened in single precision
+
     def _members_unit(self, U) -> np.ndarray:
+        U = np.asarray(U, dtype=np.float64)
         with torch.no_grad():
-            out = self.net(torch.as_tensor(np.asarray(U, dtype=np.float64)))
+            if len(U) >= self._BATCH32:
+                if getattr(self, "_net32", None) is None:
+                    self._net32 = self.net.float32_copy()
+                out = self._net32(torch.as_tensor(U, dtype=torch.float32)).double()
+            else:
+                out = self.net(torch.as_tensor(U))
         return out.numpy() * self.y_std + self.y_mean
 
     def _predict_unit(self, U):
@@ -155,6 +173,7 @@ class DeepEnsemble(Surrogate):
     def _set_state(self, state) -> None:
         self.net = self._new_net()
         self.net.load_state_dict({k: torch.as_tensor(v) for k, v in state["weights"].items()})
+        self._net32 = None
         self.y_mean, self.y_std, self.scale = state["y_mean"], state["y_std"], state["scale"]
         self._fitted = True
 
@@ -198,6 +217,7 @@ class FeasibilityClassifier:
             return self
         p = self.params
         self.constant = None
+        self._net32 = None
         rng = np.random.default_rng(int(p["seed"]))
         self.net = StackedMLP(int(p["n_members"]), self.box.dim, int(p["hidden"]),
                               int(p["n_layers"]), seed=int(p["seed"]))
@@ -213,7 +233,12 @@ class FeasibilityClassifier:
         if self.constant is not None:
             return np.full(len(U), self.constant)
         with torch.no_grad():
-            logits = self.net(torch.as_tensor(U))
+            if len(U) >= DeepEnsemble._BATCH32:
+                if getattr(self, "_net32", None) is None:
+                    self._net32 = self.net.float32_copy()
+                logits = self._net32(torch.as_tensor(U, dtype=torch.float32)).double()
+            else:
+                logits = self.net(torch.as_tensor(U))
         return torch.sigmoid(logits).mean(dim=0).numpy()
 
     def predict_proba(self, X) -> np.ndarray:

@@ -1,0 +1,362 @@
+"""``SurrogateSampler``: an Optuna sampler that proposes designs from the deep ensemble.
+
+Each proposal: a scrambled Sobol start-up design for the first ``n_startup_trials`` trials;
+then retrain the ensemble (and the feasibility classifier) when new results exist, score a pool
+of candidates (fresh Sobol points and Gaussian perturbations of the best designs at three
+scales) with log expected improvement plus log probability of feasibility (or a lower
+confidence bound), polish the best few by gradient ascent on the differentiable acquisition,
+and propose the best. Pending RUNNING trials are accounted for by a local penalty (González et
+al., "Batch Bayesian optimization via local penalization", AISTATS 2016, in a simple isotropic
+form), so parallel workers do not propose the same design. Every proposal records how it was
+made (``chicane:proposal`` = ``sobol``, ``surrogate`` or ``gp-fallback``) and the predicted
+value in trial system attributes; when the ensemble ranks the latest real results badly (Kendall
+tau below ``tau_threshold`` over the last ``tau_window`` predicted results) the proposal is
+delegated to Optuna's ``GPSampler``.
+
+The sampler learns from all three outcomes: feasible COMPLETE trials train the regressor,
+infeasible COMPLETE trials (a positive constraint) and FAIL trials train the classifier. It
+never sees a penalty value.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+import optuna
+import pandas as pd
+import torch
+from optuna.distributions import BaseDistribution, IntDistribution
+from optuna.samplers import BaseSampler, GPSampler, RandomSampler
+from optuna.search_space import IntersectionSearchSpace
+from optuna.trial import FrozenTrial, TrialState
+from scipy.stats import kendalltau, norm, qmc
+
+from surrogates import (
+    DeepEnsemble,
+    DesignBox,
+    FeasibilityClassifier,
+    GaussianProcessSurrogate,
+    gradient_column,
+)
+
+from .space import as_distributions, is_numeric, numeric_box
+
+__all__ = ["SurrogateSampler", "constraints_of"]
+
+PROPOSAL = "chicane:proposal"
+PREDICTED = "chicane:predicted"
+TARGET = "value"
+
+
+def constraints_of(trial: FrozenTrial) -> list[float]:
+    """Constraint values of a trial for Optuna's constrained samplers (feasible when <= 0)."""
+    c = trial.constraints
+    return [float(c["violation"])] if "violation" in c else [0.0]
+
+
+def is_feasible(trial: FrozenTrial) -> bool:
+    return trial.state == TrialState.COMPLETE and all(v <= 0 for v in trial.constraints.values())
+
+
+def _log_ei_np(mu, sd, best):
+    sd = np.maximum(sd, 1e-12)
+    z = (best - mu) / sd
+    h = z * norm.cdf(z) + norm.pdf(z)
+    far = z < -6
+    out = np.empty_like(z)
+    out[~far] = np.log(np.maximum(h[~far], 1e-300))
+    out[far] = norm.logpdf(z[far]) - 2 * np.log(-z[far])
+    return out + np.log(sd)
+
+
+def _log_ei_torch(mu, sd, best):
+    sd = sd.clamp_min(1e-12)
+    z = (best - mu) / sd
+    zs = torch.where(z < -6, torch.full_like(z, -6.0), z)
+    near = torch.log((zs * torch.special.ndtr(zs) + torch.exp(-0.5 * zs**2) / math.sqrt(2 * math.pi)
+                      ).clamp_min(1e-300))
+    zf = torch.where(z < -6, z, torch.full_like(z, -7.0))
+    far = -0.5 * zf**2 - 0.5 * math.log(2 * math.pi) - 2 * torch.log(-zf)
+    return torch.where(z < -6, far, near) + torch.log(sd)
+
+
+class SurrogateSampler(BaseSampler):
+    """Surrogate-screened proposals; see the module docstring.
+
+    Parameters: ``space`` (optional, dict as for :func:`explore.minimize`; without it the
+    intersection search space of past trials is used), ``seed``, ``n_startup_trials`` (Sobol
+    designs, default 10), ``acquisition`` (``"ei"`` or ``"lcb"``), ``kappa`` (LCB width),
+    ``n_candidates`` (Sobol pool), ``n_local`` (perturbations of the best designs),
+    ``tau_threshold``/``tau_window`` (fallback rule), ``full_retrain_every`` (between full
+    retrains new results only continue the training of the current weights), ``model_options``
+    (settings of :class:`surrogates.DeepEnsemble`).
+    """
+
+    def __init__(self, space: Mapping | None = None, *, seed: int | None = None,
+                 n_startup_trials: int = 10, acquisition: str = "ei", kappa: float = 2.0,
+                 n_candidates: int = 2048, n_local: int = 1536, tau_threshold: float = 0.0,
+                 tau_window: int = 10, full_retrain_every: int = 10,
+                 model: str = "auto", model_options: Mapping | None = None):
+        if model not in ("auto", "ensemble", "gp"):
+            raise ValueError(f"model must be 'auto', 'ensemble' or 'gp', but got {model!r}")
+        self.model = model
+        if acquisition not in ("ei", "lcb"):
+            raise ValueError(f"acquisition must be 'ei' or 'lcb', but got {acquisition!r}")
+        if n_startup_trials < 2:
+            raise ValueError(f"n_startup_trials must be >= 2, but got {n_startup_trials}")
+        self._space = None if space is None else as_distributions(space)
+        self._seed = seed
+        self._rng = np.random.default_rng(seed)
+        self.n_startup_trials = int(n_startup_trials)
+        self.acquisition = acquisition
+        self.kappa = float(kappa)
+        self.n_candidates = int(n_candidates)
+        self.n_local = int(n_local)
+        self.tau_threshold = float(tau_threshold)
+        self.tau_window = int(tau_window)
+        self.full_retrain_every = int(full_retrain_every)
+        self.model_options = {"hidden": 32, "max_iter": 800, **(model_options or {})}
+        self._independent = RandomSampler(seed=seed)
+        self._fallback = GPSampler(seed=seed, warn_independent_sampling=False)
+        self._intersection = IntersectionSearchSpace(include_pruned=True)
+        self._cache: dict = {}
+        self.last_info: dict = {}
+
+    def reseed_rng(self) -> None:
+        self._rng = np.random.default_rng()
+        self._independent.reseed_rng()
+        self._fallback.reseed_rng()
+
+    # -- search space --------------------------------------------------------------------------
+    def infer_relative_search_space(self, study, trial) -> dict[str, BaseDistribution]:
+        space = self._space if self._space is not None else self._intersection.calculate(study)
+        return {n: d for n, d in space.items() if is_numeric(d)}
+
+    def sample_independent(self, study, trial, param_name, param_distribution):
+        return self._independent.sample_independent(study, trial, param_name, param_distribution)
+
+    # -- proposals -----------------------------------------------------------------------------
+    def _sobol(self, index: int, dim: int) -> np.ndarray:
+        key = ("sobol", dim)
+        pts = self._cache.get(key)
+        if pts is None or len(pts) <= index:
+            m = max(5, int(math.ceil(math.log2(index + 1))) + 1)
+            eng = qmc.Sobol(d=dim, scramble=True, seed=self._seed)
+            pts = eng.random_base2(m)
+            self._cache[key] = pts
+        return pts[index]
+
+    def _record(self, study, trial, how: str, predicted: float | None = None) -> None:
+        study._storage.set_trial_system_attr(trial._trial_id, PROPOSAL, how)
+        if predicted is not None:
+            study._storage.set_trial_system_attr(trial._trial_id, PREDICTED, float(predicted))
+        self.last_info = {"proposal": how, "predicted": predicted}
+
+    def _to_params(self, u: np.ndarray, box: DesignBox, search_space) -> dict:
+        x = box.from_unit(np.clip(u, 0.0, 1.0))
+        out = {}
+        for name, val in zip(box.names, x, strict=True):
+            d = search_space[name]
+            if isinstance(d, IntDistribution):
+                val = int(np.clip(round((val - d.low) / d.step) * d.step + d.low, d.low, d.high))
+            else:
+                val = float(np.clip(val, d.low, d.high))
+            out[name] = val
+        return out
+
+    def sample_relative(self, study, trial, search_space) -> dict:
+        if not search_space:
+            return {}
+        box = numeric_box(search_space)
+        if trial.number < self.n_startup_trials:
+            self._record(study, trial, "sobol")
+            return self._to_params(self._sobol(trial.number, box.dim), box, search_space)
+        finished = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL))
+        table = self._table(finished, box)
+        n_feasible = int(table["feasible"].sum()) if len(table) else 0
+        if n_feasible < 3:  # nothing to learn a regression from yet
+            self._record(study, trial, "sobol")
+            return self._to_params(self._sobol(trial.number, box.dim), box, search_space)
+        if self._ranks_badly(finished):
+            self._record(study, trial, "gp-fallback")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                fb_space = self._fallback.infer_relative_search_space(study, trial)
+                params = self._fallback.sample_relative(study, trial, fb_space)
+            if params:
+                return params
+        model, clf = self._models(box, table)
+        pending = [t for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+                   if t.number != trial.number and all(n in t.params for n in box.names)]
+        P = box.to_unit(np.array([[t.params[n] for n in box.names] for t in pending])) \
+            if pending else np.empty((0, box.dim))
+        u, mu = self._propose(box, table, model, clf, P)
+        self._record(study, trial, "surrogate", mu)
+        study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
+        return self._to_params(u, box, search_space)
+
+    # -- learning ------------------------------------------------------------------------------
+    def _table(self, trials, box: DesignBox) -> pd.DataFrame:
+        rows = []
+        for t in trials:
+            if not all(n in t.params for n in box.names):
+                continue
+            row = {n: float(t.params[n]) for n in box.names}
+            feas = is_feasible(t)
+            row["feasible"] = feas
+            row[TARGET] = float(t.value) if feas else np.nan
+            grad = t.user_attrs.get("gradient")
+            if feas and isinstance(grad, Mapping):
+                for n in box.names:
+                    if n in grad:
+                        row[gradient_column(TARGET, n)] = float(grad[n])
+            rows.append(row)
+        df = pd.DataFrame(rows)
+        if len(df):
+            ok = df["feasible"] & np.isfinite(df[TARGET].where(df["feasible"], 0.0))
+            df = df[ok | ~df["feasible"]]
+        return df
+
+    def _models(self, box: DesignBox, table: pd.DataFrame):
+        """The regressor (and classifier) for this table, retrained only when it grew.
+
+        ``model="auto"``: with gradients, the deep ensemble (its Sobolev training uses d + 1
+        data per result, which the GP baseline cannot). With values only, both the ensemble and
+        the GP baseline are fitted at each full retrain and the one with the lower held-out
+        error is kept (the ensemble's out-of-bag RMSE, once it has at least 10 out-of-bag
+        rows, against the GP's closed-form leave-one-out RMSE); between full retrains only the
+        chosen one is updated (the ensemble by continued training of its weights). On a few
+        value-only points the GP usually wins: measured on Branin, an ensemble-only sampler
+        stalled at a regret of 0.24 after 40 evaluations where the GP reached 1e-3.
+        """
+        key = (box, len(table))
+        cached = self._cache.get("models")
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
+        n_feas = int(table["feasible"].sum())
+        seed = 0 if self._seed is None else int(self._seed)
+        feas_table = table[table["feasible"]]
+        gcols = [gradient_column(TARGET, n) for n in box.names]
+        grads = bool(len(feas_table)) and all(c in feas_table.columns for c in gcols) and bool(
+            feas_table[gcols].notna().all().all())
+        state = self._cache.get("state")
+        if state is None or state["box"] != box or state["grads"] != grads:
+            state = {"box": box, "grads": grads, "since": self.full_retrain_every, "kind": None,
+                     "ensemble": None}
+        state["since"] += 1
+        full = state["since"] >= self.full_retrain_every
+        kinds = {"auto": ("ensemble",) if grads else ("ensemble", "gp"),
+                 "ensemble": ("ensemble",), "gp": ("gp",)}[self.model]
+        fitted = {}
+        if full or state["kind"] == "gp" or self.model == "gp":
+            if "gp" in kinds:
+                fitted["gp"] = GaussianProcessSurrogate(box, target=TARGET, seed=seed,
+                                                        n_restarts=1).fit(feas_table)
+        if "ensemble" in kinds:
+            if full or state["ensemble"] is None:
+                fitted["ensemble"] = DeepEnsemble(box, target=TARGET, gradients=grads,
+                                                  seed=seed + n_feas, **self.model_options
+                                                  ).fit(feas_table)
+            elif state["kind"] == "ensemble":
+                fitted["ensemble"] = state["ensemble"].refit(feas_table, max_iter=150)
+        if full:
+            state["since"] = 0
+            if len(fitted) == 2:
+                meta = fitted["ensemble"].metadata
+                e_err = meta.get("oob_rmse", np.inf) if meta.get("oob_n", 0) >= 10 else np.inf
+                g_err = fitted["gp"].loo_rmse()
+                state["kind"] = "ensemble" if e_err < g_err else "gp"
+                self.last_model_errors = {"ensemble_oob_rmse": e_err, "gp_loo_rmse": g_err}
+            else:
+                state["kind"] = next(iter(fitted))
+        if "ensemble" in fitted:
+            state["ensemble"] = fitted["ensemble"]
+        model = fitted.get(state["kind"]) or state["ensemble"]
+        self._cache["state"] = state
+        clf = None
+        if n_feas < len(table):
+            clf = FeasibilityClassifier(box, seed=seed).fit(table)
+        self._cache["models"] = (key, model, clf)
+        return model, clf
+
+    def _ranks_badly(self, finished) -> bool:
+        pairs = [(t.system_attrs[PREDICTED], t.value) for t in finished
+                 if PREDICTED in t.system_attrs and is_feasible(t)]
+        pairs = pairs[-self.tau_window:]
+        if len(pairs) < max(5, self.tau_window // 2):
+            return False
+        pred, real = np.array(pairs).T
+        if np.ptp(real) == 0 or np.ptp(pred) == 0:
+            return False
+        tau = float(kendalltau(pred, real).statistic)
+        self.last_tau = tau
+        return tau < self.tau_threshold
+
+    # -- acquisition ---------------------------------------------------------------------------
+    def _score_np(self, model, clf, U, best, P, radius):
+        mu, sd = model.predict_unit(U)
+        if self.acquisition == "ei":
+            score = _log_ei_np(mu, sd, best)
+        else:
+            score = -(mu - self.kappa * sd)
+        if clf is not None:
+            score = score + np.log(np.clip(clf.predict_proba_unit(U), 1e-12, 1.0))
+        if len(P):
+            d2 = ((U[:, None, :] - P[None, :, :]) ** 2).sum(-1)
+            score = score + np.log(np.clip(1 - np.exp(-d2 / (2 * radius**2)), 1e-12, 1)).sum(1)
+        return score, mu
+
+    def _score_torch(self, model, clf, u, best, P, radius):
+        mu, sd = model.torch_predict(u)
+        if self.acquisition == "ei":
+            score = _log_ei_torch(mu, sd, best)
+        else:
+            score = -(mu - self.kappa * sd)
+        if clf is not None:
+            score = score + torch.log(clf.torch_proba(u).clamp(1e-12, 1.0))
+        if len(P):
+            Pt = torch.as_tensor(P)
+            d2 = ((u[:, None, :] - Pt[None]) ** 2).sum(-1)
+            score = score + torch.log((1 - torch.exp(-d2 / (2 * radius**2))).clamp(1e-12, 1)).sum(1)
+        return score
+
+    def _propose(self, box, table, model, clf, P):
+        d = box.dim
+        feas = table[table["feasible"]]
+        y = feas[TARGET].to_numpy()
+        best = float(y.min())
+        Uf = box.to_unit(feas[list(box.names)].to_numpy())
+        top = Uf[np.argsort(y)[: min(5, len(y))]]
+        pool = [qmc.Sobol(d=d, scramble=True, seed=self._rng).random(self.n_candidates)]
+        per = max(1, self.n_local // (3 * len(top)))
+        for scale in (0.1, 0.02, 0.004):
+            pool.append(np.repeat(top, per, axis=0) + scale * self._rng.standard_normal(
+                (per * len(top), d)))
+        U = np.clip(np.concatenate(pool), 0.0, 1.0)
+        radius = 0.05 * math.sqrt(d)
+        score, mu = self._score_np(model, clf, U, best, P, radius)
+        order = np.argsort(-score)[:5]
+        start = U[order]
+        if not hasattr(model, "torch_predict"):
+            i = int(order[0])
+            return U[i], float(mu[i])
+        u = torch.as_tensor(start).clone().requires_grad_(True)
+        opt = torch.optim.Adam([u], lr=0.01)
+        with torch.enable_grad():
+            for _ in range(30):
+                opt.zero_grad()
+                (-self._score_torch(model, clf, u, best, P, radius).sum()).backward()
+                opt.step()
+                with torch.no_grad():
+                    u.clamp_(0.0, 1.0)
+        cand = np.concatenate([start, u.detach().numpy()])
+        s2, mu2 = self._score_np(model, clf, cand, best, P, radius)
+        i = int(np.argmax(s2))
+        return cand[i], float(mu2[i])
+
+
+def _quiet_optuna() -> None:
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
