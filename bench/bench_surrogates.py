@@ -12,7 +12,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import torch
 
@@ -45,8 +44,9 @@ def main() -> None:
             t = time.perf_counter()
             model = S.DeepEnsemble(box, target="y", seed=seed).fit(df)
             times.append(time.perf_counter() - t)
+        runs = ", ".join(f"{t:.1f}" for t in times)
         print(f"train 5 members, 300 points, 10-D, gradients={grads}: "
-              f"median {statistics.median(times):.1f} s (runs {', '.join(f'{t:.1f}' for t in times)})")
+              f"median {statistics.median(times):.1f} s (runs {runs})")
     box, df = make("wing", 100, 0, False)
     model = S.DeepEnsemble(box, target="y").fit(df)
     query = {n: float(df[n].iloc[0]) for n in box.names}

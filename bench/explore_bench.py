@@ -227,6 +227,9 @@ def suggest_time(args):
             trial = study.ask(dists)
             times.append(time.perf_counter() - t)
             f, g = fn(np.array([trial.params[n] for n in names]))
+            trial.set_constraint("violation", 0.0)
+            if grads:
+                trial.set_user_attr("gradient", dict(zip(names, g.tolist(), strict=True)))
             study.tell(trial, float(f))
         print(f"suggestion at ~300 trials, gradients={grads}: median "
               f"{statistics.median(times):.2f} s, max {max(times):.2f} s")

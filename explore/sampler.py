@@ -249,7 +249,8 @@ class SurrogateSampler(BaseSampler):
         ``model="auto"``: both the deep ensemble (Sobolev-trained when the results carry
         gradients) and the GP baseline (values only) are fitted at each full retrain and the
         one with the lower held-out error is kept (the ensemble's out-of-bag RMSE, once it
-        has at least 10 out-of-bag rows, against the GP's closed-form leave-one-out RMSE); between full retrains only the
+        has at least 10 out-of-bag rows, against the GP's closed-form leave-one-out RMSE);
+        between full retrains only the
         chosen one is updated (the ensemble by continued training of its weights). On a few
         value-only points the GP usually wins: measured on Branin, an ensemble-only sampler
         stalled at a regret of 0.24 after 40 evaluations where the GP reached 1e-3.
@@ -287,7 +288,8 @@ class SurrogateSampler(BaseSampler):
             state["since"] = 0
             if len(fitted) == 2:
                 meta = fitted["ensemble"].metadata
-                e_err = meta.get("oob_rmse", np.inf) if meta.get("oob_n", 0) >= 10 else np.inf
+                need = 3 if grads else 10  # with gradients each row carries d + 1 data
+                e_err = meta.get("oob_rmse", np.inf) if meta.get("oob_n", 0) >= need else np.inf
                 g_err = fitted["gp"].loo_rmse()
                 state["kind"] = "ensemble" if e_err < g_err else "gp"
                 self.last_model_errors = {"ensemble_oob_rmse": e_err, "gp_loo_rmse": g_err}

@@ -57,8 +57,9 @@ def prepare_regression(
 ) -> TrainingData:
     """Rows that solved and are feasible, as unit-box inputs, outcome and unit-box gradients.
 
-    ``gradients="auto"`` uses the gradient columns when all of them are present. NaN in the
-    outcome or a gradient of a used row is an error that names the column.
+    ``gradients="auto"`` uses the gradient columns when all of them are present and finite in
+    every used row (otherwise values only); ``gradients=True`` requires them. NaN in the outcome,
+    or in a gradient when gradients are required, is an error that names the column.
     """
     df = _check_frame(df, "training table")
     if target not in df.columns:
@@ -80,7 +81,9 @@ def prepare_regression(
         )
     gcols = [gradient_column(target, n) for n in box.names]
     present = [c for c in gcols if c in df.columns]
-    use_g = gradients is True or (gradients == "auto" and len(present) == len(gcols))
+    use_g = gradients is True or (
+        gradients == "auto" and len(present) == len(gcols)
+        and bool(np.isfinite(sub[gcols].to_numpy(dtype=float)).all()))
     G = None
     if use_g:
         missing = [c for c in gcols if c not in df.columns]

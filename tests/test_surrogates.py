@@ -196,7 +196,10 @@ def test_regressor_uses_only_feasible_rows_and_names_bad_columns():
         g[S.gradient_column("y", n)] = 1.0
     g.loc[20, S.gradient_column("y", "beta")] = np.nan
     with pytest.raises(S.SurrogateError, match="gradient column 'dy/dbeta'"):
-        S.DeepEnsemble(box, target="y").fit(g)
+        S.DeepEnsemble(box, target="y", gradients=True).fit(g)
+    # "auto" learns from values only when a gradient is missing somewhere.
+    partial = S.GaussianProcessSurrogate(box, target="y").fit(g)
+    assert partial.metadata["used_gradients"] is False
     with pytest.raises(S.SurrogateError, match="empty"):
         S.DeepEnsemble(box, target="y").fit(df.iloc[:0])
     with pytest.raises(S.SurrogateError, match="not fitted"):

@@ -1,0 +1,205 @@
+"""The Optuna loop: space checks, the three outcomes, Sobol start, pending-trial penalty,
+GP fallback, parallel workers and refinement, on analytic functions with known optima."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import optuna
+import pytest
+from optuna.trial import TrialState
+from scipy.stats import qmc
+
+import explore
+
+optuna.logging.set_verbosity(optuna.logging.ERROR)
+warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+
+CENTRE = {"a": 0.3, "b": -0.2, "c": 0.7}
+SPACE = {"a": (-1.0, 1.0), "b": (-1.0, 1.0), "c": (0.1, 2.0, "log")}
+
+
+def quad(p):
+    """Convex quadratic with its minimum 1.0 at CENTRE (inside the box), with gradient."""
+    g = {k: 2 * (p[k] - CENTRE[k]) * w for k, w in zip(CENTRE, (1.0, 2.0, 3.0), strict=True)}
+    v = 1.0 + sum(w * (p[k] - CENTRE[k]) ** 2 for k, w in zip(CENTRE, (1.0, 2.0, 3.0),
+                                                              strict=True))
+    return v, g
+
+
+def test_space_errors_name_the_variable():
+    with pytest.raises(explore.ExploreError, match=r"'x': `low < high` \(finite\) must hold, "
+                                                   r"but got low=2.0, high=1.0"):
+        explore.minimize(lambda p: 0.0, {"x": (2, 1)}, 3)
+    with pytest.raises(explore.ExploreError, match="non-empty"):
+        explore.minimize(lambda p: 0.0, {}, 3)
+    with pytest.raises(explore.ExploreError, match="'k': a log range needs low > 0"):
+        explore.as_distributions({"k": (0.0, 1.0, "log")})
+    with pytest.raises(explore.ExploreError, match="'z': expected"):
+        explore.as_distributions({"z": "wide"})
+    with pytest.raises(explore.ExploreError, match="sampler must be one of"):
+        explore.minimize(lambda p: 0.0, {"x": (0, 1)}, 3, sampler="cmaes-ish")
+    with pytest.raises(explore.ExploreError, match="n_trials"):
+        explore.minimize(lambda p: 0.0, {"x": (0, 1)}, 0)
+
+
+def test_three_outcomes_and_one_retry():
+    calls = []
+
+    def objective(p, attempt=0):
+        calls.append((round(p["a"], 12), attempt))
+        if p["a"] > 0.6:
+            raise explore.Infeasible("too far right", value=5.0, violation=p["a"] - 0.6)
+        if p["a"] < -0.6:
+            raise explore.SolveFailed("diverged")  # fails on both attempts
+        if p["b"] > 0.6 and attempt == 0:
+            raise explore.SolveFailed("bad initial guess")  # the retry succeeds
+        return quad(p)
+
+    study = explore.minimize(objective, SPACE, 24, seed=1, sampler="random")
+    states = {}
+    for t in study.trials:
+        if t.params["a"] > 0.6:
+            assert t.state == TrialState.COMPLETE and t.value == 5.0
+            assert t.constraints["violation"] == pytest.approx(t.params["a"] - 0.6)
+            assert t.user_attrs["infeasible_reason"] == "too far right"
+            states["infeasible"] = True
+        elif t.params["a"] < -0.6:
+            assert t.state == TrialState.FAIL and t.user_attrs["fail_reason"] == "diverged"
+            assert t.user_attrs["attempts"] == 2
+            states["fail"] = True
+        else:
+            assert t.state == TrialState.COMPLETE and t.constraints["violation"] == 0.0
+            assert t.value == pytest.approx(quad(t.params)[0], rel=1e-12)
+            assert set(t.user_attrs["gradient"]) == set(SPACE)
+            assert t.user_attrs["attempts"] == (2 if t.params["b"] > 0.6 else 1)
+            states["complete"] = True
+    assert states == {"infeasible": True, "fail": True, "complete": True}
+    # Each failed design was tried exactly twice, with attempts 0 then 1.
+    failed = [round(t.params["a"], 12) for t in study.trials if t.state == TrialState.FAIL]
+    for a in failed:
+        assert [att for (x, att) in calls if x == a] == [0, 1]
+    # The best trial is a feasible one even though infeasible trials have values too.
+    assert explore.is_feasible(study.best_trial)
+
+
+def test_non_finite_value_is_a_failure_not_a_value():
+    study = explore.minimize(lambda p: float("nan"), {"x": (0, 1)}, 2, sampler="random", seed=0)
+    assert all(t.state == TrialState.FAIL for t in study.trials)
+    assert "non-finite" in study.trials[0].user_attrs["fail_reason"]
+
+
+def test_sobol_start_up_design_is_the_scrambled_sobol_sequence():
+    study = explore.minimize(lambda p: quad(p)[0], SPACE, 8, seed=3, sampler="surrogate")
+    dists = explore.as_distributions(SPACE)
+    box = explore.numeric_box(dists)
+    U = box.to_unit(np.array([[t.params[n] for n in box.names] for t in study.trials]))
+    ref = qmc.Sobol(d=3, scramble=True, seed=3).random_base2(5)[:8]
+    np.testing.assert_allclose(U, ref, atol=1e-12)
+    assert {t.system_attrs["chicane:proposal"] for t in study.trials} == {"sobol"}
+
+
+def test_surrogate_sampler_converges_on_a_quadratic_with_gradients():
+    study = explore.minimize(quad, SPACE, 20, seed=0, sampler="surrogate")
+    # Analytic optimum 1.0; 20 evaluations with gradients get within 1e-3 of it (random search
+    # at this budget is typically ~0.1 away).
+    assert study.best_value - 1.0 < 1e-3, study.best_value
+    kinds = {t.system_attrs.get("chicane:proposal") for t in study.trials[10:]}
+    assert kinds <= {"surrogate", "gp", "gp-fallback"}
+
+
+def _seeded_study(n=14, seed=0, sampler=None, predicted=None):
+    dists = explore.as_distributions(SPACE)
+    sampler = sampler or explore.SurrogateSampler(dists, seed=seed)
+    study = optuna.create_study(sampler=sampler)
+    rng = np.random.default_rng(seed)
+    for i in range(n):
+        p = {"a": rng.uniform(-1, 1), "b": rng.uniform(-1, 1), "c": float(np.exp(
+            rng.uniform(np.log(0.1), np.log(2.0))))}
+        v, g = quad(p)
+        attrs = {"constraints:violation": 0.0}
+        if predicted is not None and i >= n - 8:
+            attrs["chicane:predicted"] = predicted(v)
+        study.add_trial(optuna.trial.create_trial(
+            params=p, distributions=dists, value=v, user_attrs={"gradient": g},
+            system_attrs=attrs))
+    return study, dists, sampler
+
+
+def test_pending_trials_push_the_next_proposal_away():
+    study, dists, sampler = _seeded_study()
+    first = study.ask(dists)  # left RUNNING
+    second = study.ask(dists)
+    box = explore.numeric_box(dists)
+    u1 = box.to_unit(np.array([[first.params[n] for n in box.names]]))
+    u2 = box.to_unit(np.array([[second.params[n] for n in box.names]]))
+    assert np.linalg.norm(u1 - u2) > 0.03  # not the same design (penalty radius 0.087 here)
+    # Without the pending trial the same model proposes (nearly) the first design again.
+    study.tell(first, quad(first.params)[0])
+
+
+def test_bad_ranking_falls_back_to_gp_and_is_recorded():
+    # Predictions recorded for the last 8 results rank them in reverse (tau = -1).
+    # The ensemble model is forced: when the GP wins the model choice the proposal is GP-EI
+    # anyway and there is nothing to fall back from.
+    dists = explore.as_distributions(SPACE)
+    smp = explore.SurrogateSampler(dists, seed=2, model="ensemble")
+    study, dists, sampler = _seeded_study(n=12, seed=2, predicted=lambda v: -v, sampler=smp)
+    trial = study.ask(dists)
+    attrs = study._storage.get_trial_system_attrs(trial._trial_id)
+    assert attrs["chicane:proposal"] == "gp-fallback"
+    assert sampler.last_tau == pytest.approx(-1.0)
+    assert "chicane:predicted" in attrs
+
+
+def test_parallel_threads_respect_the_budget_and_do_not_repeat():
+    study = explore.minimize(quad, SPACE, 16, seed=0, sampler="surrogate", n_workers=2)
+    assert len(study.trials) == 16
+    pts = {tuple(round(v, 9) for v in t.params.values()) for t in study.trials}
+    assert len(pts) == 16
+
+
+def test_worker_processes_share_a_storage(tmp_path):
+    url = f"sqlite:///{tmp_path / 'study.db'}"
+    study = explore.minimize(lambda p: quad(p)[0], SPACE, 10, seed=0, sampler="random",
+                             storage=url, study_name="s", n_workers=2)
+    back = optuna.load_study(study_name="s", storage=url)
+    assert len(back.trials) >= 10 and all(t.state == TrialState.COMPLETE for t in back.trials)
+    assert study.study_name == "s"
+
+
+def test_refinement_reaches_the_analytic_optimum():
+    study = explore.minimize(quad, SPACE, 12, seed=0, sampler="random", refine=True,
+                             refine_top=1)
+    refined = [t for t in study.trials if t.system_attrs.get("chicane:proposal") == "refine"]
+    assert len(refined) == 1
+    src = study.trials[refined[0].user_attrs["refined_from"]]
+    assert refined[0].value <= src.value
+    assert refined[0].value == pytest.approx(1.0, abs=1e-8)  # L-BFGS-B on a quadratic
+    for k, c in CENTRE.items():
+        assert refined[0].params[k] == pytest.approx(c, abs=1e-4)
+    # A custom refine callable plugs in the same way.
+    study2 = explore.minimize(quad, SPACE, 5, seed=0, sampler="random",
+                              refine=lambda p: (dict(CENTRE), 1.0), refine_top=2)
+    assert sum(t.system_attrs.get("chicane:proposal") == "refine" for t in study2.trials) == 2
+
+
+def test_infeasible_and_failed_designs_train_the_classifier():
+    def objective(p):
+        if p["a"] + p["b"] > 0.5:
+            raise explore.Infeasible("over the line", value=9.0, violation=p["a"] + p["b"] - 0.5)
+        return quad(p)
+
+    study = explore.minimize(objective, SPACE, 22, seed=4, sampler="surrogate")
+    sampler = study.sampler
+    _, model, clf = sampler._cache["models"]
+    assert clf is not None and clf.metadata["n_feasible"] < clf.metadata["n_train"]
+    # The classifier trusts the feasible corner and distrusts the infeasible one.
+    box = explore.numeric_box(explore.as_distributions(SPACE))
+    p = clf.predict_proba(np.array([[-0.8, -0.8, 0.7], [0.9, 0.9, 0.7]]))
+    assert p[0] > 0.7 and p[1] < 0.3, p
+    assert box.dim == 3
+    # Proposals after the start-up stay mostly on the feasible side.
+    late = study.trials[12:]
+    assert sum(explore.is_feasible(t) for t in late) >= len(late) // 2
