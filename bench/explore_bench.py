@@ -27,11 +27,13 @@ from pathlib import Path
 
 import numpy as np
 import optuna
+import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import explore  # noqa: E402
 
 warnings.filterwarnings("ignore")
+torch.set_num_threads(1)  # one core per benchmark process; two processes share the machine
 optuna.logging.set_verbosity(optuna.logging.ERROR)
 
 

@@ -1,51 +1,54 @@
 """chicane.fullmodel: physics of the 14-DOF race car and the minimum-lap-time problem.
 
 This package imports nothing else of chicane. Physics (tire, vehicle parameters) lives apart
-from the problem and its transcription.
+from the problem and its transcription. Public names are loaded on first use (PEP 562), so
+that ``import fullmodel.errors`` (used by every command line path) does not pay for CasADi.
 """
 
-from fullmodel import tire, vehicle
-from fullmodel.errors import (
-    ChicaneError,
-    TireFileError,
-    TireInputError,
-    UnknownNameError,
-    VehicleError,
-)
-from fullmodel.vehicle import CATALOGUE, apply_design, design_variable, load_vehicle
+from __future__ import annotations
 
-__all__ = [
-    "tire",
-    "vehicle",
-    "load_vehicle",
-    "apply_design",
-    "design_variable",
-    "CATALOGUE",
-    "ChicaneError",
-    "TireFileError",
-    "TireInputError",
-    "UnknownNameError",
-    "VehicleError",
-]
+import importlib
 
-from fullmodel.model import CONTROL_NAMES, SIGNAL_NAMES, STATE_NAMES, VehicleModel  # noqa: E402
-from fullmodel.powertrain import powertrain_mass  # noqa: E402
-from fullmodel.simulation import MANEUVERS, Maneuver, simulate, static_equilibrium  # noqa: E402
+_EXPORTS = {
+    "tire": "fullmodel.tire",
+    "vehicle": "fullmodel.vehicle",
+    "load_vehicle": "fullmodel.vehicle",
+    "apply_design": "fullmodel.vehicle",
+    "design_variable": "fullmodel.vehicle",
+    "CATALOGUE": "fullmodel.vehicle",
+    "ChicaneError": "fullmodel.errors",
+    "TireFileError": "fullmodel.errors",
+    "TireInputError": "fullmodel.errors",
+    "UnknownNameError": "fullmodel.errors",
+    "VehicleError": "fullmodel.errors",
+    "VehicleModel": "fullmodel.model",
+    "STATE_NAMES": "fullmodel.model",
+    "CONTROL_NAMES": "fullmodel.model",
+    "SIGNAL_NAMES": "fullmodel.model",
+    "powertrain_mass": "fullmodel.powertrain",
+    "simulate": "fullmodel.simulation",
+    "static_equilibrium": "fullmodel.simulation",
+    "MANEUVERS": "fullmodel.simulation",
+    "Maneuver": "fullmodel.simulation",
+    "LapTimeProblem": "fullmodel.laptime",
+    "LapTimeResult": "fullmodel.laptime",
+    "qss_lap": "fullmodel.qss",
+    "Track": "fullmodel.track",
+    "load_track": "fullmodel.track",
+}
 
-__all__ += [
-    "VehicleModel",
-    "STATE_NAMES",
-    "CONTROL_NAMES",
-    "SIGNAL_NAMES",
-    "powertrain_mass",
-    "simulate",
-    "static_equilibrium",
-    "MANEUVERS",
-    "Maneuver",
-]
+__all__ = list(_EXPORTS)
 
-from fullmodel.laptime import LapTimeProblem, LapTimeResult  # noqa: E402
-from fullmodel.qss import qss_lap  # noqa: E402
-from fullmodel.track import Track, load_track  # noqa: E402
 
-__all__ += ["LapTimeProblem", "LapTimeResult", "qss_lap", "Track", "load_track"]
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'fullmodel' has no attribute {name!r}")
+    mod = importlib.import_module(module)
+    value = mod if module == f"fullmodel.{name}" else getattr(mod, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -5,28 +5,42 @@ variable and outcome columns) and a :class:`DesignBox`. The default model is a t
 ensemble (:class:`DeepEnsemble`), trained on values and, when the table has them, gradients;
 :class:`FeasibilityClassifier` gives the probability that a design solves and is feasible;
 scikit-learn baselines share the interface; :func:`cross_validate` scores any of them.
+:mod:`surrogates.lite` answers queries of an exported ensemble with numpy alone (no torch
+import: a command-line what-if in a fraction of a second). Names load on first use (PEP 562).
 """
 
-from .base import Surrogate
-from .baselines import GaussianProcessSurrogate, GradientBoostingSurrogate
-from .box import DesignBox, SurrogateError, Variable
-from .ensemble import DeepEnsemble, FeasibilityClassifier
-from .io import load
-from .table import gradient_column
-from .validation import CVReport, cross_validate, metrics
+from __future__ import annotations
 
-__all__ = [
-    "CVReport",
-    "DeepEnsemble",
-    "DesignBox",
-    "FeasibilityClassifier",
-    "GaussianProcessSurrogate",
-    "GradientBoostingSurrogate",
-    "Surrogate",
-    "SurrogateError",
-    "Variable",
-    "cross_validate",
-    "gradient_column",
-    "load",
-    "metrics",
-]
+import importlib
+
+_EXPORTS = {
+    "Surrogate": "surrogates.base",
+    "GaussianProcessSurrogate": "surrogates.baselines",
+    "GradientBoostingSurrogate": "surrogates.baselines",
+    "DesignBox": "surrogates.box",
+    "SurrogateError": "surrogates.box",
+    "Variable": "surrogates.box",
+    "DeepEnsemble": "surrogates.ensemble",
+    "FeasibilityClassifier": "surrogates.ensemble",
+    "load": "surrogates.io",
+    "gradient_column": "surrogates.table",
+    "CVReport": "surrogates.validation",
+    "cross_validate": "surrogates.validation",
+    "metrics": "surrogates.validation",
+    "LiteModel": "surrogates.lite",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'surrogates' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

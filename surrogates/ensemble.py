@@ -170,6 +170,21 @@ class DeepEnsemble(Surrogate):
             "y_mean": self.y_mean, "y_std": self.y_std, "scale": self.scale,
         }
 
+    def export_lite(self, path, *, classifier: FeasibilityClassifier | None = None,
+                    meta: dict | None = None):
+        """Write a numpy-only copy for :class:`surrogates.lite.LiteModel` (no torch needed)."""
+        from .lite import write_lite
+
+        self._check_fitted()
+        reg = {k: v.detach().numpy() for k, v in self.net.state_dict().items()}
+        clf_state, const = None, None
+        if classifier is not None:
+            if classifier.net is not None:
+                clf_state = {k: v.detach().numpy() for k, v in classifier.net.state_dict().items()}
+            const = classifier.constant
+        return write_lite(path, self.box, reg, self.y_mean, self.y_std, self.scale,
+                          classifier_state=clf_state, classifier_constant=const, meta=meta)
+
     def _set_state(self, state) -> None:
         self.net = self._new_net()
         self.net.load_state_dict({k: torch.as_tensor(v) for k, v in state["weights"].items()})

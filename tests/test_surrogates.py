@@ -226,3 +226,18 @@ def test_box_validation_and_maps():
     with pytest.raises(S.SurrogateError, match="unknown \\['z'\\]"):
         box.to_unit({"k": 1.0, "m": 0.0, "z": 3.0})
     assert S.DesignBox.from_dict(box.to_dict()) == box
+
+
+def test_lite_export_matches_the_torch_model(fitted, tmp_path):
+    box, df, model = fitted["otl"]
+    clf_df = df.assign(feasible=df["Rf"] < 2.0)
+    clf = S.FeasibilityClassifier(box).fit(clf_df)
+    path = model.export_lite(tmp_path / "m.npz", classifier=clf, meta={"best": 1.0})
+    lite = S.LiteModel(path)
+    X, _ = held_out("otl", n=100)
+    mean, std, p = lite.predict(X)
+    m2, s2 = model.predict(X)
+    np.testing.assert_allclose(mean, m2, rtol=1e-12)
+    np.testing.assert_allclose(std, s2, rtol=1e-9)
+    np.testing.assert_allclose(p, clf.predict_proba(X), rtol=1e-9)
+    assert lite.meta == {"best": 1.0} and lite.box == box
