@@ -1,8 +1,9 @@
 """The ``chicane`` command line.
 
-Subcommands today: ``tire show``, ``vehicle show``, ``design list`` and ``demo``. Bad input gives
-one line on stderr naming the file, key or value, and exit status 2; ``--debug`` shows the
-traceback instead.
+Subcommands: ``tire show``, ``vehicle show``, ``design list``, ``track show``, ``solve``,
+``simulate``, ``campaign run|worker|status|export|report|presets``, ``whatif`` and ``demo``.
+Bad input gives one line on stderr naming the file, key or value, and exit status 2;
+``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -163,60 +164,133 @@ def _solve(args) -> int:
 
 
 def _demo(args) -> int:
-    """The most complete job the package has: preset car, tire, manoeuvre, QSS and a full
-    14-DOF minimum-lap-time solve with its design gradient and the paper's figures."""
-    from campaigns.figures import simulation_png, solution_pngs, tire_curves_png
-    from fullmodel import LapTimeProblem, load_track, load_vehicle, qss_lap, simulate
-    from fullmodel.tire import MagicFormula
-    from fullmodel.vehicle import CATALOGUE
+    """The main job on built-in defaults: a small real design campaign (the paper's powertrain
+    case, eq. 67, on the short built-in track, coarse mesh, two worker processes, full 14-DOF
+    solves), its final refinement, surrogates and report."""
+    import time
 
+    from campaigns.campaign import run_campaign
+    from campaigns.spec import preset_specs
+
+    t0 = time.time()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    vehicle = load_vehicle("yu2018-f3-electric")
-    print(
-        f"[1/5] vehicle {vehicle.name}: {len(vehicle.sources)} sourced values, "
-        f"{len(CATALOGUE)} design variables in the catalogue",
-        flush=True,
-    )
-    tire = MagicFormula.from_tir(vehicle.tires.front)
-    print("[2/5] front tire\n      " + tire.summary().replace("\n", "\n      "))
-    print(f"      curves: {tire_curves_png(tire, out / 'tire_curves.png')}", flush=True)
-    df = simulate(vehicle, "step_steer")
-    df.to_csv(out / "step_steer.csv", index=False)
-    last = df.iloc[-1]
-    print(
-        f"[3/5] 14-DOF step steer: yaw rate {last.yaw_rate:.3f} rad/s, roll "
-        f"{last.roll:.4f} rad at {last.vx:.1f} m/s; {simulation_png(df, out / 'step_steer.png')}",
-        flush=True,
-    )
-    circuit = load_track("chicane-circuit")
-    q = qss_lap(vehicle, circuit)
-    print(
-        f"[4/5] QSS lap of {circuit.name} ({circuit.length:.0f} m): {q.lap_time_s:.2f} s on the "
-        "centre line",
-        flush=True,
-    )
-    print(
-        "[5/5] minimum-lap-time solve, 14-DOF, chicane-short, Hermite-Simpson 20 m ...", flush=True
-    )
-    problem = LapTimeProblem(
-        vehicle,
-        "chicane-short",
-        spacing=20.0,
-        design_variables=["wheel_inertia", "cog_to_front_axle"],
-    )
-    result = problem.solve()
-    print(
-        f"      lap {result.lap_time_s:.3f} s, {result.status}, {result.iterations} iterations, "
-        f"{result.solve_time_s:.1f} s"
-    )
-    for name, value in result.gradient.items():
-        print(f"      d lap time / d {name} = {value:.4g}")
-    result.save(out / "chicane-short")
-    for png in solution_pngs(result, problem.track, out / "figures"):
-        print(f"      {png}")
-    print(f"done: output in {out}/")
-    return 0 if result.success else 1
+    print("chicane demo: a 14-DOF design campaign (powertrain n_b, beta, i_g; on-board motors) "
+          "on chicane-short, 2 workers, 16 solves + 1 refinement", flush=True)
+    folder = run_campaign(preset_specs()["demo"], root=out / "demo", workers=args.workers,
+                          report=True, progress=True)
+    page = folder.root / "report" / "index.html"
+    print(f"done in {(time.time() - t0) / 60:.1f} min: report {page}")
+    print(f"try: chicane whatif {folder.root} --set gear_ratio=9.0")
+    return 0
+
+
+def _resolve_spec(ref: str) -> Path:
+    """A spec file path, or the name of a packaged preset."""
+    from campaigns.errors import CampaignError
+    from campaigns.spec import preset_specs
+
+    path = Path(ref)
+    if path.is_file():
+        return path
+    presets = preset_specs()
+    if ref in presets:
+        return presets[ref]
+    raise CampaignError(f"campaign spec {ref!r} is neither a file nor a preset; presets are "
+                        + ", ".join(presets))
+
+
+def _campaign_run(args) -> int:
+    from campaigns.campaign import run_campaign
+    from campaigns.spec import PRESET_DIR, load_spec
+
+    spec_path = _resolve_spec(args.spec)
+    root = args.dir
+    if root is None and spec_path.parent == PRESET_DIR:
+        root = Path.cwd() / load_spec(spec_path).name  # presets live in the package
+    folder = run_campaign(spec_path, root=root, workers=args.workers, storage_url=args.storage,
+                          budget=args.budget, hours=args.hours, refine=not args.no_refine,
+                          report=args.report)
+    print(f"campaign folder: {folder.root}")
+    return 0
+
+
+def _campaign_worker(args) -> int:
+    from campaigns.worker import run_worker
+
+    n = run_worker(Path(args.dir), args.storage)
+    print(f"worker done: {n} solves")
+    return 0
+
+
+def _campaign_status(args) -> int:
+    from campaigns.campaign import campaign_status
+
+    print(campaign_status(args.dir, args.storage))
+    return 0
+
+
+def _campaign_export(args) -> int:
+    from campaigns.campaign import export_campaign
+
+    print(export_campaign(args.dir, args.out, args.format, args.storage))
+    return 0
+
+
+def _campaign_report(args) -> int:
+    from campaigns.report import write_report
+
+    print(f"report: {write_report(args.dir, baseline=args.baseline, storage_url=args.storage)}")
+    return 0
+
+
+def _campaign_presets(args) -> int:
+    from campaigns.spec import load_spec, preset_specs
+
+    for name, path in preset_specs().items():
+        spec = load_spec(path)
+        print(f"{name:28s} {spec.description}")
+    return 0
+
+
+def _whatif(args) -> int:
+    import json
+
+    from campaigns.whatif import whatif
+
+    values = {}
+    for item in args.set or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            from campaigns.errors import CampaignError
+
+            raise CampaignError(f"--set {item!r}: expected name=value, e.g. --set gear_ratio=8.5")
+        values[name.strip()] = value.strip()
+    out = whatif(args.dir, **values)
+    if args.solve:
+        from campaigns.campaign import load_study  # noqa: F401 - heavy imports only here
+        from campaigns.evaluator import LapTimeEvaluator
+        from campaigns.folder import CampaignFolder
+
+        folder = CampaignFolder.open(args.dir)
+        ev = LapTimeEvaluator(folder.spec, folder)
+        params = dict(out["design"])
+        lap, _ = ev.solve(params)
+        out["solved_lap_time_s"] = lap
+        out["surrogate_error_s"] = out["lap_time_s"] - lap
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    d = out["design"]
+    print("design: " + ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                 for k, v in d.items()))
+    print(f"predicted lap time {out['lap_time_s']:.3f} s +- {out['lap_time_std_s']:.3f} s "
+          f"(1 sigma), P(feasible) {out['p_feasible']:.2f}, "
+          f"{out['delta_to_best_s']:+.3f} s vs the best design")
+    if "solved_lap_time_s" in out:
+        print(f"full solve: {out['solved_lap_time_s']:.3f} s; surrogate error "
+              f"{out['surrogate_error_s']:+.3f} s")
+    return 0
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -280,8 +354,50 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default=".", help="folder for the CSV and PNG")
     sim.set_defaults(func=_simulate)
 
+    camp = sub.add_parser("campaign", help="design campaigns").add_subparsers(
+        dest="campaign_command", required=True)
+    crun = camp.add_parser("run", help="create or resume a campaign and run it")
+    crun.add_argument("spec", help="campaign TOML file or preset name (see campaign presets)")
+    crun.add_argument("--dir", help="campaign folder (default: beside the spec, by name)")
+    crun.add_argument("--workers", type=int, help="worker processes on this machine")
+    crun.add_argument("--storage", help="Optuna storage URL (default: journal in the folder)")
+    crun.add_argument("--budget", type=int, help="total number of solves")
+    crun.add_argument("--hours", type=float, help="wall-clock budget [h]")
+    crun.add_argument("--no-refine", action="store_true", help="skip the final refinement")
+    crun.add_argument("--report", action="store_true", help="write the report at the end")
+    crun.set_defaults(func=_campaign_run)
+    cwork = camp.add_parser("worker", help="join a running campaign from this process")
+    cwork.add_argument("dir")
+    cwork.add_argument("--storage", help="Optuna storage URL of the campaign")
+    cwork.set_defaults(func=_campaign_worker)
+    cstat = camp.add_parser("status", help="table of a campaign's trials")
+    cstat.add_argument("dir")
+    cstat.add_argument("--storage")
+    cstat.set_defaults(func=_campaign_status)
+    cexp = camp.add_parser("export", help="every trial as CSV or Parquet")
+    cexp.add_argument("dir")
+    cexp.add_argument("--out", help="output file (default: DIR/trials.csv)")
+    cexp.add_argument("--format", choices=["csv", "parquet"])
+    cexp.add_argument("--storage")
+    cexp.set_defaults(func=_campaign_export)
+    crep = camp.add_parser("report", help="HTML report with figures")
+    crep.add_argument("dir")
+    crep.add_argument("--baseline", help="another campaign folder to compare convergence with")
+    crep.add_argument("--storage")
+    crep.set_defaults(func=_campaign_report)
+    camp.add_parser("presets", help="list the packaged campaign presets").set_defaults(
+        func=_campaign_presets)
+
+    wif = sub.add_parser("whatif", help="surrogate prediction for a design of a campaign")
+    wif.add_argument("dir", help="campaign folder")
+    wif.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
+    wif.add_argument("--json", action="store_true", help="print JSON")
+    wif.add_argument("--solve", action="store_true", help="also run the full solve")
+    wif.set_defaults(func=_whatif)
+
     demo = sub.add_parser("demo", help="run the main job on built-in defaults")
     demo.add_argument("--out", default="demo-output", help="output folder")
+    demo.add_argument("--workers", type=int, default=2, help="worker processes")
     demo.set_defaults(func=_demo)
     return parser
 

@@ -129,10 +129,12 @@ class SurrogateSampler(BaseSampler):
         self._cache: dict = {}
         self.last_info: dict = {}
 
-    def reseed_rng(self) -> None:
-        self._rng = np.random.default_rng()
-        self._independent.reseed_rng()
-        self._fallback.reseed_rng()
+    def reseed_rng(self, seed: int | None = None) -> None:
+        """New random streams for the candidate pool and the helper samplers (the Sobol
+        start-up design keeps the constructor's seed: it is indexed by trial number)."""
+        self._rng = np.random.default_rng(seed)
+        self._independent = RandomSampler(seed=seed)
+        self._fallback = GPSampler(seed=seed, warn_independent_sampling=False)
 
     # -- search space --------------------------------------------------------------------------
     def infer_relative_search_space(self, study, trial) -> dict[str, BaseDistribution]:

@@ -187,7 +187,7 @@ class DesignBox:
     def from_unit(self, U) -> np.ndarray:
         u = np.asarray(U, dtype=float)
         t = self._lo + u * (self._hi - self._lo)
-        return np.where(self.is_log, np.exp(t), t)
+        return np.where(self.is_log, np.exp(np.where(self.is_log, t, 0.0)), t)
 
     def unit_jacobian(self, X) -> np.ndarray:
         """``dx/du`` per point and variable (shape ``(n, d)``): converts gradients between maps."""

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from campaigns.cli import main
 
 SLICK = (
@@ -28,10 +30,13 @@ def test_bad_tire_file_is_one_line_and_exit_2(tmp_path, capsys):
     assert err.startswith("chicane: error: ") and "LONGVL = 'abc' is not a number" in err
 
 
+@pytest.mark.slow
 def test_demo_runs_on_defaults(tmp_path, capsys):
+    """The demo is a real 16-solve campaign with two workers (minutes): slow step of CI."""
     assert main(["demo", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "tire_curves.png").is_file()
-    assert "done" in capsys.readouterr().out
+    assert (tmp_path / "demo" / "report" / "index.html").is_file()
+    out = capsys.readouterr().out
+    assert "report" in out and "done in" in out
 
 
 def test_vehicle_show_and_design_list(capsys):

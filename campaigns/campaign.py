@@ -1,0 +1,275 @@
+"""Running a campaign: workers, progress, the final refinement, surrogates; status, export."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+
+from .errors import CampaignError
+from .folder import CampaignFolder
+from .spec import CampaignSpec, load_spec
+from .table import TARGET, surrogate_box, training_frame, trials_frame
+from .worker import budget_used
+
+__all__ = ["run_campaign", "campaign_status", "export_campaign", "finish_campaign",
+           "train_surrogates", "default_dir", "load_study"]
+
+
+def default_dir(spec: CampaignSpec) -> Path:
+    return Path(spec.path).parent / spec.name
+
+
+def load_study(folder: CampaignFolder, storage_url: str | None = None):
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = folder.storage(storage_url)
+    try:
+        return optuna.load_study(study_name=folder.spec.name, storage=storage)
+    except KeyError:
+        raise CampaignError(f"storage of {str(folder.root)!r} has no study named "
+                            f"{folder.spec.name!r}") from None
+
+
+def _summary(study) -> dict:
+    trials = study.get_trials(deepcopy=False)
+    done = [t for t in trials if t.state == TrialState.COMPLETE
+            and t.system_attrs.get("chicane:proposal") != "refine"]
+    feas = [t for t in done if all(v <= 0 for v in t.constraints.values())]
+    failed = [t for t in trials if t.state == TrialState.FAIL and not t.user_attrs.get("reaped")]
+    running = [t for t in trials if t.state == TrialState.RUNNING]
+    times = [t.user_attrs.get("solve_time_s") for t in done if t.user_attrs.get("solve_time_s")]
+    best = min((t.value for t in feas), default=math.nan)
+    return {"done": len(done), "feasible": len(feas), "failed": len(failed),
+            "running": len(running), "best": best,
+            "median_solve_s": float(np.median(times)) if times else math.nan,
+            "used": budget_used(study)}
+
+
+def run_campaign(spec_path, *, root=None, workers: int | None = None,
+                 storage_url: str | None = None, budget: int | None = None,
+                 hours: float | None = None, progress: bool = True, refine: bool = True,
+                 report: bool = False) -> CampaignFolder:
+    """Create or resume the campaign of ``spec_path`` and run it to its budget."""
+    spec = load_spec(spec_path)
+    root = Path(root) if root is not None else default_dir(spec)
+    folder = CampaignFolder.create_or_open(spec, root, storage_url)
+    if budget is not None:
+        if budget < 1:
+            raise CampaignError(f"--budget {budget}: expected a positive number of solves")
+        folder.identity["solves"] = int(budget)
+    folder.set_deadline(hours if hours is not None else spec.hours)
+    k = workers or spec.workers
+    study = load_study(folder, storage_url)
+    solves = folder.identity.get("solves", spec.solves)
+    cmd = [sys.executable, "-m", "campaigns.worker", str(folder.root)]
+    if storage_url:
+        cmd.append(storage_url)
+    procs = [subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+             for _ in range(k)]
+    t0 = time.time()
+    interrupted = False
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=solves, unit="solve", desc=spec.name, dynamic_ncols=True,
+                   file=sys.stdout)
+    try:
+        while any(p.poll() is None for p in procs):
+            time.sleep(2.0)
+            if bar is not None:
+                s = _summary(study)
+                bar.n = s["done"] + s["failed"]
+                left = ""
+                if solves and s["median_solve_s"] == s["median_solve_s"]:
+                    rem = max(solves - s["used"], 0) + s["running"]
+                    left = f"{rem * s['median_solve_s'] / k / 60:.1f} min"
+                bar.set_postfix(running=s["running"], failed=s["failed"],
+                                best=f"{s['best']:.3f} s", left=left or "?", refresh=False)
+                bar.refresh()
+    except KeyboardInterrupt:
+        interrupted = True
+        print("\nstopping: the running solves finish first (Ctrl-C again to kill)", flush=True)
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        try:
+            for p in procs:
+                p.wait()
+        except KeyboardInterrupt:
+            for p in procs:
+                p.kill()
+    finally:
+        if bar is not None:
+            bar.close()
+    errors = [p.stderr.read().decode(errors="replace").strip() for p in procs
+              if p.returncode not in (0, -signal.SIGTERM)]
+    if errors and not interrupted:
+        tail = errors[0].splitlines()[-1] if errors[0] else "no output"
+        raise CampaignError(f"a worker of {spec.name!r} stopped with an error: {tail} "
+                            f"(logs in {folder.root / 'logs'})")
+    s = _summary(study)
+    print(f"{spec.name}: {s['done']} solves ({s['feasible']} feasible, {s['failed']} failed) "
+          f"in {(time.time() - t0) / 60:.1f} min; best lap {s['best']:.3f} s", flush=True)
+    if not interrupted and refine:
+        finish_campaign(folder, study)
+    if report and not interrupted:
+        from .report import write_report
+
+        path = write_report(folder)
+        print(f"report: {path}")
+    return folder
+
+
+def finish_campaign(folder: CampaignFolder, study=None) -> None:
+    """Final refinement of the top designs (design variables free), then the surrogates."""
+    study = study or load_study(folder)
+    spec = folder.spec
+    if spec.refine_top > 0 and spec.numeric:
+        refine_top(folder, study, spec.refine_top)
+    train_surrogates(folder, study)
+
+
+def refine_top(folder: CampaignFolder, study, top: int) -> list:
+    """Re-solve the ``top`` best feasible designs with the numeric design variables free."""
+    from .evaluator import LapTimeEvaluator
+
+    spec = folder.spec
+    trials = study.get_trials(deepcopy=False)
+    done = {t.user_attrs.get("refined_from") for t in trials
+            if t.system_attrs.get("chicane:proposal") == "refine"}
+    feas = sorted((t for t in trials if t.state == TrialState.COMPLETE
+                   and all(v <= 0 for v in t.constraints.values())
+                   and t.system_attrs.get("chicane:proposal") != "refine"),
+                  key=lambda t: t.value)[:top]
+    todo = [t for t in feas if t.number not in done]
+    if not todo:
+        return []
+    ev = LapTimeEvaluator(spec, folder)
+    free = [d.name for d in spec.numeric]
+    bounds = {d.name: (d.low, d.high) for d in spec.numeric}
+    from .worker import distributions_of
+
+    dists = distributions_of(spec)
+    out = []
+    for src in todo:
+        structural = {k: src.params[k] for k in ev.categorical if k in src.params}
+        design = {k: float(src.params[k]) for k in ev.numeric if k in src.params}
+        problem = ev.problem_for(structural)
+        warm = None
+        art = src.user_attrs.get("artifact")
+        if art:
+            try:
+                warm = folder.load_solve(folder.root / Path(art).with_suffix(""))
+            except Exception:  # noqa: BLE001 - a cold start then
+                warm = None
+        print(f"refining trial {src.number} (lap {src.value:.3f} s) with {free} free ...",
+              flush=True)
+        result = problem.refine(design, free=free, bounds=bounds, warm_start=warm)
+        stem = folder.solve_stem(src.number, tag="refine")
+        js = folder.save_solve(stem, result, {"structural": structural, "spacing": spec.spacing,
+                                              "refined_from": src.number})
+        if not result.success:
+            print(f"  refinement of trial {src.number}: {result.status}; not recorded as a "
+                  "design", flush=True)
+            continue
+        params = dict(src.params)
+        for n in free:
+            lo, hi = bounds[n]
+            params[n] = float(min(max(result.design[n], lo), hi))
+        study.add_trial(optuna.trial.create_trial(
+            params=params, distributions={k: dists[k] for k in params}, value=result.lap_time_s,
+            user_attrs={"refine": True, "refined_from": src.number, "gradient": result.gradient,
+                        "status": result.status, "iterations": result.iterations,
+                        "solve_time_s": round(result.solve_time_s, 3),
+                        "artifact": str(js.relative_to(folder.root))},
+            system_attrs={"chicane:proposal": "refine", "constraints:violation": 0.0}))
+        print(f"  refined: lap {result.lap_time_s:.3f} s ({result.lap_time_s - src.value:+.3f} s)"
+              f", {result.status}", flush=True)
+        out.append(result)
+    return out
+
+
+def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
+    """Fit the lap-time ensemble and the feasibility classifier on the campaign's results,
+    cross-validate the ensemble, save both (pickle + numpy-only export for what-if)."""
+    import surrogates as S  # noqa: N812
+
+    study = study or load_study(folder)
+    spec = folder.spec
+    frame = trials_frame(study, spec)
+    data = training_frame(frame, spec)
+    feas = data[data["feasible"]]
+    box = surrogate_box(spec)
+    if len(feas) < 5:
+        print(f"surrogates: {len(feas)} feasible solves, too few to train (need 5)")
+        return None
+    opts = dict(spec.surrogate)
+    model = S.DeepEnsemble(box, target=TARGET, seed=spec.seed, **opts).fit(data)
+    clf = S.FeasibilityClassifier(box, seed=spec.seed).fit(data)
+    cv = None
+    if len(feas) >= 10:
+        cv = S.cross_validate(S.DeepEnsemble(box, target=TARGET, seed=spec.seed, **opts), data,
+                              folds=min(5, len(feas)))
+    out = folder.root / "surrogates"
+    validation = cv.to_dict() if cv else {}
+    model.save(out / "lap_time.pkl", validation=validation)
+    clf.save(out / "feasibility.pkl")
+    best_row = frame[frame["feasible"]].sort_values(TARGET).iloc[0]
+    from .table import choices_of
+
+    best = {n: (best_row[n] if not isinstance(best_row[n], np.floating) else float(best_row[n]))
+            for n in box.names}
+    model.export_lite(out / "lap_time.lite.npz", classifier=clf, meta={
+        "best_design": best, "best_lap_time_s": float(best_row[TARGET]),
+        "best_trial": int(best_row["trial"]), "choices": choices_of(spec),
+        "cv": validation, "campaign": spec.name})
+    (out / "cv.json").write_text(json.dumps(validation, indent=2))
+    if cv:
+        print(f"surrogate: {cv}")
+    return validation
+
+
+def campaign_status(root, storage_url: str | None = None) -> str:
+    folder = CampaignFolder.open(root)
+    study = load_study(folder, storage_url)
+    spec = folder.spec
+    frame = trials_frame(study, spec)
+    s = _summary(study)
+    solves = folder.identity.get("solves", spec.solves)
+    lines = [f"campaign {spec.name}  ({folder.root})",
+             f"  vehicle {spec.vehicle_ref}, track {spec.track_ref}, {spec.scheme} "
+             f"{spec.spacing:g} m, sampler {spec.sampler}",
+             f"  solves {s['done'] + s['failed']}/{solves or '-'}: {s['feasible']} feasible, "
+             f"{s['done'] - s['feasible']} infeasible, {s['failed']} failed, {s['running']} "
+             f"running; best lap {s['best']:.3f} s; median solve {s['median_solve_s']:.1f} s"]
+    names = [d.name for d in spec.design] + list(spec.grid)
+    cols = ["trial", "outcome", "proposal", TARGET] + names + [
+        c for c in ("status", "iterations", "solve_time_s") if c in frame.columns]
+    if len(frame):
+        lines.append(frame[cols].to_string(index=False, float_format=lambda v: f"{v:.6g}"))
+    return "\n".join(lines)
+
+
+def export_campaign(root, out=None, fmt: str | None = None,
+                    storage_url: str | None = None) -> Path:
+    folder = CampaignFolder.open(root)
+    study = load_study(folder, storage_url)
+    frame = trials_frame(study, folder.spec)
+    fmt = fmt or (Path(out).suffix.lstrip(".") if out else "csv")
+    if fmt not in ("csv", "parquet"):
+        raise CampaignError(f"export format {fmt!r}: expected 'csv' or 'parquet'")
+    out = Path(out) if out else folder.root / f"trials.{fmt}"
+    if fmt == "csv":
+        frame.to_csv(out, index=False)
+    else:
+        frame.to_parquet(out, index=False)
+    return out

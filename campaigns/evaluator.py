@@ -1,0 +1,135 @@
+"""The 14-DOF lap-time evaluator of a campaign worker: build once, warm-start, persist.
+
+A worker builds one :class:`fullmodel.LapTimeProblem` per structural choice (mounting) with the
+campaign's numeric design variables as NLP parameters, then solves many designs with it. Each
+solve starts from the stored solution nearest in the (unit) design box, primal and dual (same
+mesh, so IPOPT restarts close to the answer); the retry after a failure starts cold from the
+QSS guess. Outcomes map to the loop's three: a solved lap, an infeasible design (IPOPT proved
+local infeasibility: ``Infeasible`` with the last iterate's lap time and constraint violation),
+or a failed solve (``SolveFailed`` with IPOPT's status). Every solve is written to the campaign
+folder before it is reported.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from explore import Infeasible, SolveFailed
+
+from .folder import CampaignFolder
+from .spec import CampaignSpec
+
+__all__ = ["LapTimeEvaluator", "INFEASIBLE_STATUSES"]
+
+INFEASIBLE_STATUSES = ("Infeasible_Problem_Detected",)
+
+
+class LapTimeEvaluator:
+    def __init__(self, spec: CampaignSpec, folder: CampaignFolder | None = None, *,
+                 warm_start: bool = True, reuse_problem: bool = True):
+        from fullmodel import apply_design, load_vehicle
+
+        self.spec = spec
+        self.folder = folder
+        self.warm_start = warm_start
+        self.reuse_problem = reuse_problem
+        self.base_vehicle = apply_design(load_vehicle(spec.vehicle_ref), spec.fixed)
+        self.numeric = [d.name for d in spec.numeric] + [
+            k for k, v in spec.grid.items() if not isinstance(v[0], str)]
+        self.categorical = [d.name for d in spec.design if d.categorical] + [
+            k for k, v in spec.grid.items() if isinstance(v[0], str)]
+        self.ranges = {d.name: (d.low, d.high, d.scale) for d in spec.numeric}
+        for k, v in spec.grid.items():
+            if not isinstance(v[0], str):
+                lo, hi = float(min(v)), float(max(v))
+                self.ranges[k] = (lo, hi if hi > lo else lo + 1.0, "linear")
+        self._problems: dict[tuple, object] = {}
+        self.build_times: list[float] = []
+        self.stats = {"warm": 0, "cold": 0}
+
+    # -- problems ------------------------------------------------------------------------------
+    def problem_for(self, structural: dict, spacing: float | None = None):
+        from fullmodel import LapTimeProblem, apply_design
+
+        key = (tuple(sorted(structural.items())), spacing or self.spec.spacing)
+        if self.reuse_problem and key in self._problems:
+            return self._problems[key]
+        t0 = time.perf_counter()
+        vehicle = apply_design(self.base_vehicle, structural) if structural else self.base_vehicle
+        problem = LapTimeProblem(
+            vehicle, self.spec.track_ref, design_variables=self.numeric,
+            spacing=spacing or self.spec.spacing, scheme=self.spec.scheme, tol=self.spec.tol,
+            max_iter=self.spec.max_iter, max_wall_time=self.spec.time_limit_s)
+        self.build_times.append(time.perf_counter() - t0)
+        if self.reuse_problem:
+            self._problems[key] = problem
+        return problem
+
+    def _unit(self, design: dict) -> np.ndarray:
+        out = []
+        for n in self.numeric:
+            lo, hi, scale = self.ranges[n]
+            x = float(design[n])
+            out.append(np.log(x / lo) / np.log(hi / lo) if scale == "log" else (x - lo) / (hi - lo))
+        return np.array(out)
+
+    def nearest(self, design: dict, structural: dict):
+        """The stored successful solve nearest to ``design`` (same structure and mesh)."""
+        if self.folder is None:
+            return None
+        u = self._unit(design)
+        best, dist = None, np.inf
+        for meta in self.folder.solve_index():
+            if not meta.get("success") or meta.get("free"):
+                continue
+            if meta.get("structural", {}) != structural or abs(
+                    meta.get("spacing", -1) - self.spec.spacing) > 1e-12:
+                continue
+            try:
+                d = np.linalg.norm(self._unit(meta["design"]) - u)
+            except KeyError:
+                continue
+            if d < dist:
+                best, dist = meta, d
+        if best is None:
+            return None
+        try:
+            return self.folder.load_solve(best["stem"])
+        except Exception:  # noqa: BLE001 - a damaged artifact only costs the warm start
+            return None
+
+    # -- evaluation ----------------------------------------------------------------------------
+    def solve(self, params: dict, *, attempt: int = 0, stem=None, trial=None):
+        """Solve one design; returns ``(lap_time, gradient)`` or raises an outcome."""
+        structural = {k: params[k] for k in self.categorical if k in params}
+        design = {k: float(params[k]) for k in self.numeric if k in params}
+        problem = self.problem_for(structural)
+        warm = None
+        if attempt == 0 and self.warm_start:
+            warm = self.nearest(design, structural)
+            if warm is None and self.spec.coarse_to_fine:
+                coarse = self.problem_for(structural, spacing=2 * self.spec.spacing)
+                warm = coarse.solve(design)
+                warm = warm if warm.success else None
+        self.stats["warm" if warm is not None else "cold"] += 1
+        result = problem.solve(design, warm_start=warm)
+        extra = {"structural": structural, "spacing": self.spec.spacing, "attempt": attempt,
+                 "warm_started": warm is not None}
+        if stem is not None and self.folder is not None:
+            js = self.folder.save_solve(stem, result, extra)
+            if trial is not None:
+                trial.set_user_attr("artifact", str(js.relative_to(self.folder.root)))
+        if trial is not None:
+            trial.set_user_attr("status", result.status)
+            trial.set_user_attr("iterations", result.iterations)
+            trial.set_user_attr("solve_time_s", round(result.solve_time_s, 3))
+            trial.set_user_attr("warm_started", warm is not None)
+        if result.success:
+            return result.lap_time_s, dict(result.gradient)
+        if result.status in INFEASIBLE_STATUSES:
+            viol = float(result.raw.get("inf_pr", 1.0)) if result.raw else 1.0
+            raise Infeasible(f"IPOPT: {result.status}", value=result.lap_time_s,
+                             violation=max(viol, 1e-9))
+        raise SolveFailed(f"IPOPT: {result.status} after {result.iterations} iterations")

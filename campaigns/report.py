@@ -1,0 +1,297 @@
+"""The campaign report: one HTML page with PNG figures beside it.
+
+Contents: provenance (vehicle, track, evaluator, sampler, package version and commit); the best
+design against the preset with units and lap times; convergence of the best lap time against
+solves (and a baseline campaign's); parameter importance by three named methods: Optuna's
+fANOVA on the feasible trials, Sobol first-order and total indices with 95% confidence intervals
+(SALib, Saltelli sampling) on the cross-validated surrogate over the whole box, and local
+sensitivities at the best design from the recorded lap-time gradients; partial-dependence plots
+of the most important parameters; the best design's racing line, speed profile, normal loads
+and average tire forces (paper Figs. 8-11); the surrogate's cross-validated accuracy.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import subprocess
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .campaign import load_study, train_surrogates
+from .folder import CampaignFolder
+from .table import TARGET, surrogate_box, trials_frame
+
+__all__ = ["write_report", "importances"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, cwd=Path(__file__).parent, timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain"], capture_output=True, text=True,
+                               cwd=Path(__file__).parent, timeout=5).stdout.strip()
+        return out.stdout.strip() + ("+dirty" if dirty else "") if out.returncode == 0 else "?"
+    except (OSError, subprocess.SubprocessError):
+        return "?"
+
+
+def _version() -> str:
+    try:
+        return metadata.version("chicane")
+    except metadata.PackageNotFoundError:
+        return "?"
+
+
+def _table(df: pd.DataFrame) -> str:
+    return df.to_html(index=False, float_format=lambda v: f"{v:.5g}", border=0,
+                      classes="t", na_rep="")
+
+
+def _feasible_trials(study):
+    from optuna.trial import TrialState
+
+    return [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE
+            and all(v <= 0 for v in t.constraints.values())
+            and t.system_attrs.get("chicane:proposal") != "refine"]
+
+
+def importances(folder: CampaignFolder, study, model, best: dict) -> dict:
+    """fANOVA, Sobol (S1, ST with confidence) and local gradient sensitivities."""
+    import optuna
+    from SALib.analyze import sobol as sobol_analyze
+    from SALib.sample import sobol as sobol_sample
+
+    spec = folder.spec
+    out = {}
+    feas = _feasible_trials(study)
+    names = [d.name for d in spec.numeric] + [k for k, v in spec.grid.items()
+                                              if not isinstance(v[0], str)]
+    varying = [n for n in names if len({t.params.get(n) for t in feas}) > 1]
+    if len(feas) >= 4 and varying:
+        tmp = optuna.create_study(direction="minimize")
+        for t in feas:
+            tmp.add_trial(optuna.trial.create_trial(
+                params={n: t.params[n] for n in varying},
+                distributions={n: t.distributions[n] for n in varying}, value=t.value))
+        ev = optuna.importance.FanovaImportanceEvaluator(seed=0)
+        out["fanova"] = optuna.importance.get_param_importances(tmp, evaluator=ev)
+    if model is not None:
+        box = model.box
+        problem = {"num_vars": box.dim, "names": list(box.names),
+                   "bounds": [[0.0, 1.0]] * box.dim}
+        U = sobol_sample.sample(problem, 1024, calc_second_order=False, seed=0)
+        Y = model.predict_unit(U)[0]
+        r = sobol_analyze.analyze(problem, Y, calc_second_order=False, seed=0)
+        out["sobol"] = {n: {"S1": float(r["S1"][i]), "S1_conf": float(r["S1_conf"][i]),
+                            "ST": float(r["ST"][i]), "ST_conf": float(r["ST_conf"][i])}
+                        for i, n in enumerate(box.names)}
+    grad = best.get("gradient") or {}
+    if grad:
+        ranges = {d.name: (d.low, d.high) for d in spec.numeric}
+        out["local"] = {n: {"dT_dx": g, "over_range_s": g * (ranges[n][1] - ranges[n][0])
+                            if n in ranges else float("nan"),
+                            "per_1pct_s": g * 0.01 * abs(float(best["params"][n]))}
+                        for n, g in grad.items() if n in best["params"]}
+    return out
+
+
+def write_report(root, *, baseline=None, storage_url: str | None = None,
+                 solve_preset: bool = True) -> Path:
+    import surrogates as S  # noqa: N812
+    from fullmodel import load_vehicle
+    from fullmodel.track import load_track
+    from fullmodel.vehicle import CATALOGUE, apply_design
+    from fullmodel.vehicle.design import design_values
+
+    from .figures import solution_pngs
+
+    plt = _plt()
+    folder = CampaignFolder.open(root)
+    spec = folder.spec
+    study = load_study(folder, storage_url)
+    out = folder.root / "report"
+    out.mkdir(exist_ok=True)
+    frame = trials_frame(study, spec)
+    feas = frame[frame["feasible"]].sort_values(TARGET)
+    if feas.empty:
+        page = out / "index.html"
+        page.write_text(f"<html><body><h1>{html.escape(spec.name)}</h1><p>No feasible solve yet."
+                        "</p></body></html>")
+        return page
+    best_row = feas.iloc[0]
+    best_trial = study.trials[int(best_row["trial"])]
+    names = [d.name for d in spec.design] + list(spec.grid)
+    parts = [f"<h1>Campaign {html.escape(spec.name)}</h1>",
+             f"<p>{html.escape(spec.description)}</p>"]
+
+    # -- provenance
+    prov = pd.DataFrame([
+        ("vehicle", spec.vehicle_ref), ("fixed", json.dumps(spec.fixed)),
+        ("track", spec.track_ref),
+        ("evaluator", f"{spec.scheme}, {spec.spacing:g} m mesh, tol {spec.tol:g}, "
+                      f"limit {spec.time_limit_s:g} s per solve"),
+        ("sampler", f"{spec.sampler} (seed {spec.seed}, {spec.n_startup} start-up)"),
+        ("solves", f"{int((frame['outcome'] != 'running').sum())} trials, "
+                   f"{int(frame['feasible'].sum())} feasible"),
+        ("package", f"chicane {_version()}, commit {_commit()}"),
+        ("written", time.strftime("%Y-%m-%d %H:%M:%S %Z")), ("folder", str(folder.root)),
+    ], columns=["item", "value"])
+    parts += ["<h2>Provenance</h2>", _table(prov)]
+
+    # -- best vs preset
+    preset_vehicle = apply_design(load_vehicle(spec.vehicle_ref), spec.fixed)
+    preset_vals = design_values(preset_vehicle, [n for n in names])
+    rows = []
+    for n in names:
+        var = CATALOGUE[n]
+        pv, bv = preset_vals.get(n), best_row[n]
+        change = (bv - pv) if isinstance(bv, float) and isinstance(pv, float) else ""
+        rows.append((n, var.symbol, var.unit, pv, bv, change))
+    preset_lap = _preset_lap(folder, preset_vals) if solve_preset else None
+    rows.append(("lap time", "t_f", "s", preset_lap if preset_lap is not None else np.nan,
+                 float(best_row[TARGET]),
+                 float(best_row[TARGET]) - preset_lap if preset_lap is not None else ""))
+    parts += ["<h2>Best design against the preset</h2>",
+              f"<p>Best: trial {int(best_row['trial'])} ({best_row['proposal']}).</p>",
+              _table(pd.DataFrame(rows, columns=["name", "symbol", "unit", "preset", "best",
+                                                 "change"]))]
+
+    # -- convergence
+    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    for label, fr in [(spec.name, frame)] + ([(Path(baseline).name, trials_frame(
+            load_study(CampaignFolder.open(baseline)), CampaignFolder.open(baseline).spec))]
+            if baseline else []):
+        fr = fr[(fr["proposal"] != "refine") & fr["outcome"].isin(
+            ["solved", "infeasible", "failed"])].sort_values("trial")
+        best_so_far = fr[TARGET].where(fr["feasible"]).cummin().to_numpy()
+        ax.plot(np.arange(1, len(best_so_far) + 1), best_so_far, marker=".", label=label)
+    ax.set(xlabel="solves", ylabel="best feasible lap time [s]", title="convergence")
+    ax.legend()
+    fig.savefig(out / "convergence.png", dpi=100)
+    plt.close(fig)
+    parts += ["<h2>Convergence</h2>", '<img src="convergence.png">']
+
+    # -- surrogate
+    cv_path = folder.root / "surrogates" / "cv.json"
+    model_path = folder.root / "surrogates" / "lap_time.pkl"
+    if not model_path.exists():
+        train_surrogates(folder, study)
+    model = S.load(model_path, box=surrogate_box(spec)) if model_path.exists() else None
+    cv = json.loads(cv_path.read_text()) if cv_path.exists() else {}
+    parts.append("<h2>Surrogate accuracy</h2>")
+    if model is None:
+        parts.append("<p>Too few feasible solves to train a surrogate.</p>")
+    elif cv:
+        parts.append(f"<p>Deep ensemble ({model.params['n_members']} members, gradients "
+                     f"{'used' if model.metadata.get('used_gradients') else 'not used'}), "
+                     f"{cv['folds']}-fold cross-validation on {cv['n']} feasible solves: "
+                     f"R<sup>2</sup> {cv['r2']:.4f}, RMSE {cv['rmse']:.4g} s, Kendall tau "
+                     f"{cv['kendall_tau']:.3f}, 90% interval coverage "
+                     f"{100 * cv['coverage90']:.0f}%. Sobol indices and partial dependence "
+                     "below are as good as these numbers.</p>")
+    else:
+        parts.append("<p>Fewer than 10 feasible solves: not cross-validated; treat the "
+                     "Sobol indices and partial dependence as indicative only.</p>")
+
+    # -- importance
+    best = {"params": dict(best_trial.params), "gradient": best_trial.user_attrs.get("gradient")}
+    imp = importances(folder, study, model, best)
+    (out / "importance.json").write_text(json.dumps(imp, indent=2))
+    parts.append("<h2>Parameter importance</h2>")
+    if "fanova" in imp:
+        parts += ["<h3>fANOVA (Optuna, on the feasible trials)</h3>",
+                  _table(pd.DataFrame(list(imp["fanova"].items()),
+                                      columns=["parameter", "importance"]))]
+    if "sobol" in imp:
+        sob = pd.DataFrame([(n, v["S1"], v["S1_conf"], v["ST"], v["ST_conf"])
+                            for n, v in imp["sobol"].items()],
+                           columns=["parameter", "S1", "S1 95% ci", "ST", "ST 95% ci"])
+        parts += ["<h3>Sobol indices (SALib, on the surrogate over the whole box)</h3>",
+                  _table(sob.sort_values("ST", ascending=False))]
+    if "local" in imp:
+        loc = pd.DataFrame([(n, v["dT_dx"], v["over_range_s"], v["per_1pct_s"])
+                            for n, v in imp["local"].items()],
+                           columns=["parameter", "d t_f / d x", "x over its range [s]",
+                                    "+1% of x [s]"])
+        parts += ["<h3>Local sensitivities at the best design (solver gradients)</h3>",
+                  "<p>Envelope-theorem gradients of the best solve. At a refined design "
+                  "(design variables free inside their bounds) they vanish for every "
+                  "variable not at a bound: that is the optimality condition, not a lack "
+                  "of influence.</p>", _table(loc)]
+
+    # -- partial dependence
+    if model is not None and "sobol" in imp:
+        top = sorted(imp["sobol"], key=lambda n: -imp["sobol"][n]["ST"])[:3]
+        fig, axes = plt.subplots(1, len(top), figsize=(4 * len(top), 3.5), squeeze=False,
+                                 constrained_layout=True)
+        rng = np.random.default_rng(0)
+        base = rng.random((256, model.box.dim))
+        for ax, n in zip(axes[0], top, strict=True):
+            j = model.box.names.index(n)
+            grid = np.linspace(0, 1, 25)
+            means = []
+            for g in grid:
+                U = base.copy()
+                U[:, j] = g
+                means.append(model.predict_unit(U)[0].mean())
+            x = model.box.from_unit(np.tile(grid[:, None], (1, model.box.dim)))[:, j]
+            ax.plot(x, means)
+            ax.set(xlabel=f"{n} [{CATALOGUE[n].unit}]", ylabel="lap time [s]")
+        fig.suptitle("partial dependence (surrogate, averaged over the box)")
+        fig.savefig(out / "partial_dependence.png", dpi=100)
+        plt.close(fig)
+        parts += ["<h3>Partial dependence</h3>", '<img src="partial_dependence.png">']
+
+    # -- best design figures
+    art = best_trial.user_attrs.get("artifact")
+    if art:
+        result = folder.load_solve(folder.root / Path(art).with_suffix(""))
+        track = load_track(spec.track_ref)
+        pngs = solution_pngs(result, track, out)
+        parts.append("<h2>Best design: racing line, speed, normal loads, tire forces</h2>")
+        parts += [f'<img src="{p.name}">' for p in pngs]
+
+    parts.append("<h2>All trials</h2>")
+    cols = ["trial", "outcome", "proposal", TARGET] + names + [
+        c for c in ("status", "iterations", "solve_time_s") if c in frame.columns]
+    parts.append(_table(frame[cols]))
+    style = ("<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
+             "table.t{border-collapse:collapse}table.t td,table.t th{padding:2px 8px;"
+             "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}</style>")
+    page = out / "index.html"
+    page.write_text(f"<html><head><meta charset='utf-8'><title>{html.escape(spec.name)}</title>"
+                    f"{style}</head><body>{''.join(parts)}</body></html>")
+    return page
+
+
+def _preset_lap(folder: CampaignFolder, preset_vals: dict) -> float | None:
+    """Lap time of the preset design (solved once and cached in the folder)."""
+    stem = folder.root / "solves" / "preset"
+    if stem.with_suffix(".json").exists():
+        meta = json.loads(stem.with_suffix(".json").read_text())
+        return meta["lap_time_s"] if meta.get("success") else None
+    from .evaluator import LapTimeEvaluator
+
+    ev = LapTimeEvaluator(folder.spec, folder)
+    params = {k: v for k, v in preset_vals.items()}
+    structural = {k: params[k] for k in ev.categorical if k in params}
+    design = {k: float(params[k]) for k in ev.numeric if k in params}
+    problem = ev.problem_for(structural)
+    result = problem.solve(design, warm_start=ev.nearest(design, structural))
+    folder.save_solve(stem, result, {"structural": structural, "spacing": folder.spec.spacing,
+                                     "preset": True})
+    return result.lap_time_s if result.success else None

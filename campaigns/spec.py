@@ -1,0 +1,367 @@
+"""Campaign files: one TOML file says what to design, on which car and track, with what budget.
+
+Example (every field but ``name``, a vehicle, a track and one design variable has a default)::
+
+    name = "powertrain-onboard"
+    description = "Eq. 67 on-board, as in the paper's Table II"
+    workers = 2
+
+    [vehicle]
+    preset = "yu2018-f3-electric"      # or: file = "my-car.toml"
+    fixed = { mounting = "on-board" }   # catalogue names held at a value
+
+    [track]
+    name = "chicane-short"             # or: file = "tracks/monza.csv"
+
+    [design]                           # catalogue names: [low, high] or a table
+    base_speed_rpm = [3000, 12000]
+    cpsr = { low = 1.5, high = 6.0, scale = "linear" }
+    gear_ratio = [4.0, 12.0]
+    # mounting = { choices = ["on-board", "in-wheel"] }   (categorical)
+
+    [budget]
+    solves = 40                        # and/or hours = 8.0
+
+    [evaluator]
+    spacing = 20.0                     # mesh [m]
+    scheme = "hermite-simpson"
+    tol = 1e-6
+    time_limit_s = 600                 # per solve
+    coarse_to_fine = false             # first solve of each worker on a 2x coarser mesh
+
+    [sampler]
+    name = "surrogate"                 # surrogate | gp | tpe | random | grid
+    seed = 0
+    n_startup = 10
+
+    [surrogate]
+    n_members = 5
+    hidden = 64
+
+    [refine]
+    top = 1                            # best designs re-solved with the design free (0: none)
+
+    [storage]
+    url = ""                           # default: an Optuna journal file in the campaign folder
+
+    [grid]                             # sampler = "grid": every combination, in order
+                                       # ([sampler] grid_mode = "zip": element-wise)
+    wheel_inertia = [0.5, 0.75, 1.0, 1.25]
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from fullmodel.errors import close_matches_hint
+
+from .errors import CampaignError
+
+__all__ = ["CampaignSpec", "DesignRange", "load_spec", "preset_specs", "PRESET_DIR"]
+
+PRESET_DIR = Path(__file__).with_name("presets")
+
+_TOP = {"name", "description", "workers", "vehicle", "track", "design", "budget", "evaluator",
+        "sampler", "surrogate", "refine", "storage", "grid"}
+_SECTIONS = {
+    "vehicle": {"preset", "file", "fixed"},
+    "track": {"name", "file"},
+    "budget": {"solves", "hours"},
+    "evaluator": {"spacing", "scheme", "tol", "time_limit_s", "coarse_to_fine", "max_iter"},
+    "sampler": {"name", "seed", "n_startup", "grid_mode"},
+    "surrogate": {"n_members", "hidden", "n_layers", "weight_decay"},
+    "refine": {"top"},
+    "storage": {"url"},
+}
+SAMPLERS = ("surrogate", "gp", "tpe", "random", "grid")
+
+
+@dataclass(frozen=True)
+class DesignRange:
+    name: str
+    low: float | None = None
+    high: float | None = None
+    scale: str = "linear"
+    choices: tuple = ()
+
+    @property
+    def categorical(self) -> bool:
+        return bool(self.choices)
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    name: str
+    path: str
+    vehicle_preset: str | None
+    vehicle_file: str | None
+    fixed: dict
+    track_name: str | None
+    track_file: str | None
+    design: tuple[DesignRange, ...]
+    solves: int | None
+    hours: float | None
+    spacing: float = 20.0
+    scheme: str = "hermite-simpson"
+    tol: float = 1e-6
+    time_limit_s: float = 600.0
+    max_iter: int = 1500
+    coarse_to_fine: bool = False
+    sampler: str = "surrogate"
+    seed: int = 0
+    n_startup: int = 10
+    surrogate: dict = field(default_factory=dict)
+    refine_top: int = 1
+    storage_url: str = ""
+    workers: int = 1
+    grid: dict = field(default_factory=dict)
+    grid_mode: str = "product"
+    description: str = ""
+
+    # -- derived -------------------------------------------------------------------------------
+    @property
+    def vehicle_ref(self) -> str:
+        return self.vehicle_file or self.vehicle_preset
+
+    @property
+    def track_ref(self) -> str:
+        return self.track_file or self.track_name
+
+    @property
+    def numeric(self) -> tuple[DesignRange, ...]:
+        return tuple(d for d in self.design if not d.categorical)
+
+    def fingerprint(self) -> str:
+        """Hash of what defines the results (not the budget, workers or storage)."""
+        keep = asdict(self)
+        for k in ("path", "solves", "hours", "workers", "storage_url", "description"):
+            keep.pop(k)
+        return hashlib.sha256(json.dumps(keep, sort_keys=True, default=str).encode()).hexdigest()
+
+    def grid_points(self) -> list[dict]:
+        """The fixed grid, in order: every combination (``product``) or element-wise
+        (``zip``, for paired values such as Table III's front and rear unsprung masses)."""
+        names = list(self.grid)
+        columns = [self.grid[n] for n in names]
+        combos = zip(*columns, strict=True) if self.grid_mode == "zip" else itertools.product(
+            *columns)
+        return [dict(zip(names, combo, strict=True)) for combo in combos]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _err(path, where: str, msg: str) -> CampaignError:
+    return CampaignError(f"{path}: {where}: {msg}")
+
+
+def _check_keys(path, where: str, table: dict, allowed: set) -> None:
+    for key in table:
+        if key not in allowed:
+            raise _err(path, where, f"unknown field {key!r}; {close_matches_hint(key, allowed)}")
+
+
+def _num(path, where, value, *, kind=float, positive=False, minimum=None):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _err(path, where, f"expected a number, got {value!r}")
+    if kind is int and (not float(value).is_integer()):
+        raise _err(path, where, f"expected an integer, got {value!r}")
+    value = kind(value)
+    if not math.isfinite(value) or (positive and value <= 0) or (
+            minimum is not None and value < minimum):
+        need = "> 0" if positive else f">= {minimum}"
+        raise _err(path, where, f"expected a finite number {need}, got {value!r}")
+    return value
+
+
+def _design_range(path, name, spec) -> DesignRange:
+    from fullmodel.vehicle import CATALOGUE
+
+    where = f"design.{name}"
+    if name not in CATALOGUE:
+        raise _err(path, where, f"unknown design variable; {close_matches_hint(name, CATALOGUE)}")
+    var = CATALOGUE[name]
+    if var.categorical:
+        choices = spec.get("choices") if isinstance(spec, dict) else spec
+        if not isinstance(choices, list) or not choices:
+            raise _err(path, where, f"expected choices = [...] among {list(var.choices)}")
+        bad = [c for c in choices if c not in var.choices]
+        if bad:
+            raise _err(path, where, f"choices {bad} not among {list(var.choices)}")
+        return DesignRange(name, choices=tuple(choices))
+    scale = var.scale
+    if isinstance(spec, list):
+        if len(spec) != 2:
+            raise _err(path, where, f"expected [low, high], got {spec!r}")
+        low, high = spec
+    elif isinstance(spec, dict):
+        _check_keys(path, where, spec, {"low", "high", "scale"})
+        low, high = spec.get("low", var.low), spec.get("high", var.high)
+        scale = spec.get("scale", scale)
+    else:
+        raise _err(path, where, f"expected [low, high] or {{low, high, scale}}, got {spec!r}")
+    low = _num(path, where + ".low", low)
+    high = _num(path, where + ".high", high)
+    if scale not in ("linear", "log"):
+        raise _err(path, where + ".scale", f"expected 'linear' or 'log', got {scale!r}")
+    if not low < high:
+        raise _err(path, where, f"`low < high` must hold, but got low={low:g}, high={high:g}")
+    if low < var.low or high > var.high:
+        raise _err(path, where, f"[{low:g}, {high:g}] {var.unit} lies outside the catalogue's "
+                                f"physical range [{var.low:g}, {var.high:g}]")
+    if scale == "log" and low <= 0:
+        raise _err(path, where, f"a log scale needs low > 0, got {low:g}")
+    return DesignRange(name, low, high, scale)
+
+
+def load_spec(path) -> CampaignSpec:
+    """Read and validate a campaign TOML file; every error names the field."""
+    path = Path(path)
+    if not path.is_file():
+        raise CampaignError(f"campaign spec {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignError(f"{path}: not valid TOML ({exc})") from None
+    _check_keys(path, "top level", data, _TOP)
+    for sec, allowed in _SECTIONS.items():
+        if sec in data:
+            if not isinstance(data[sec], dict):
+                raise _err(path, sec, f"expected a table [{sec}], got {data[sec]!r}")
+            _check_keys(path, f"[{sec}]", data[sec], allowed)
+    name = data.get("name")
+    if not isinstance(name, str) or not name.strip() or any(c in name for c in "/\\"):
+        raise _err(path, "name", f"expected a non-empty name without slashes, got {name!r}")
+    base = path.parent
+
+    veh = data.get("vehicle", {})
+    preset, vfile = veh.get("preset"), veh.get("file")
+    if preset and vfile:
+        raise _err(path, "[vehicle]", "give either preset or file, not both")
+    if vfile:
+        vpath = (base / vfile).resolve()
+        if not vpath.is_file():
+            raise _err(path, "vehicle.file", f"{str(vpath)!r} does not exist")
+        vfile = str(vpath)
+    elif not preset:
+        preset = "yu2018-f3-electric"
+    fixed = veh.get("fixed", {})
+    if not isinstance(fixed, dict):
+        raise _err(path, "vehicle.fixed", f"expected a table of name = value, got {fixed!r}")
+    from fullmodel.vehicle import CATALOGUE
+
+    for k in fixed:
+        if k not in CATALOGUE:
+            raise _err(path, f"vehicle.fixed.{k}",
+                       f"unknown design variable; {close_matches_hint(k, CATALOGUE)}")
+
+    trk = data.get("track", {})
+    tname, tfile = trk.get("name"), trk.get("file")
+    if tname and tfile:
+        raise _err(path, "[track]", "give either name or file, not both")
+    if tfile:
+        tpath = (base / tfile).resolve()
+        if not tpath.is_file():
+            raise _err(path, "track.file", f"{str(tpath)!r} does not exist")
+        tfile = str(tpath)
+    elif not tname:
+        raise _err(path, "[track]", "expected name = <built-in track> or file = <csv>")
+    else:
+        from fullmodel.track import load_track
+
+        try:
+            load_track(tname)
+        except Exception as exc:  # noqa: BLE001 - reported as a spec error
+            raise _err(path, "track.name", str(exc)) from None
+
+    sampler = data.get("sampler", {}).get("name", "surrogate")
+    if sampler not in SAMPLERS:
+        raise _err(path, "sampler.name", f"expected one of {SAMPLERS}, got {sampler!r}")
+    design_tbl = data.get("design", {})
+    if not isinstance(design_tbl, dict):
+        raise _err(path, "design", f"expected a table [design], got {design_tbl!r}")
+    design = tuple(_design_range(path, n, s) for n, s in design_tbl.items())
+    grid = data.get("grid", {})
+    if sampler == "grid":
+        if not grid:
+            raise _err(path, "[grid]", "sampler 'grid' needs a [grid] table of name = [values]")
+        for k, vals in grid.items():
+            if k not in CATALOGUE:
+                raise _err(path, f"grid.{k}",
+                           f"unknown design variable; {close_matches_hint(k, CATALOGUE)}")
+            if not isinstance(vals, list) or not vals:
+                raise _err(path, f"grid.{k}", f"expected a non-empty list, got {vals!r}")
+        mode = data.get("sampler", {}).get("grid_mode", "product")
+        if mode not in ("product", "zip"):
+            raise _err(path, "sampler.grid_mode", f"expected 'product' or 'zip', got {mode!r}")
+        if mode == "zip" and len({len(v) for v in grid.values()}) > 1:
+            raise _err(path, "[grid]", "grid_mode 'zip' needs lists of equal length, got "
+                       + ", ".join(f"{k}: {len(v)}" for k, v in grid.items()))
+    elif not design:
+        raise _err(path, "[design]", "expected at least one design variable with its bounds")
+    overlap = set(fixed) & ({d.name for d in design} | set(grid))
+    if overlap:
+        raise _err(path, "vehicle.fixed", f"{sorted(overlap)} are also design variables")
+
+    bud = data.get("budget", {})
+    solves = bud.get("solves")
+    hours = bud.get("hours")
+    if solves is not None:
+        solves = _num(path, "budget.solves", solves, kind=int, minimum=1)
+    if hours is not None:
+        hours = _num(path, "budget.hours", hours, positive=True)
+    grid_mode = data.get("sampler", {}).get("grid_mode", "product")
+    if sampler == "grid" and solves is None:
+        solves = (len(next(iter(grid.values()))) if grid_mode == "zip"
+                  else len(list(itertools.product(*grid.values()))))
+    if solves is None and hours is None:
+        raise _err(path, "[budget]", "expected solves = N and/or hours = H")
+
+    ev = data.get("evaluator", {})
+    from fullmodel.laptime import SCHEMES
+
+    scheme = ev.get("scheme", "hermite-simpson")
+    if scheme not in SCHEMES:
+        raise _err(path, "evaluator.scheme", f"expected one of {list(SCHEMES)}, got {scheme!r}")
+    smp = data.get("sampler", {})
+    sur = data.get("surrogate", {})
+    for k, v in sur.items():
+        _num(path, f"surrogate.{k}", v, positive=True)
+    workers = _num(path, "workers", data.get("workers", 1), kind=int, minimum=1)
+    url = data.get("storage", {}).get("url", "")
+    if not isinstance(url, str):
+        raise _err(path, "storage.url", f"expected a string, got {url!r}")
+    coarse = ev.get("coarse_to_fine", False)
+    if not isinstance(coarse, bool):
+        raise _err(path, "evaluator.coarse_to_fine", f"expected true or false, got {coarse!r}")
+    return CampaignSpec(
+        name=name.strip(), path=str(path.resolve()), vehicle_preset=preset, vehicle_file=vfile,
+        fixed=dict(fixed), track_name=tname, track_file=tfile, design=design,
+        solves=solves, hours=hours,
+        spacing=_num(path, "evaluator.spacing", ev.get("spacing", 20.0), positive=True),
+        scheme=scheme, tol=_num(path, "evaluator.tol", ev.get("tol", 1e-6), positive=True),
+        time_limit_s=_num(path, "evaluator.time_limit_s", ev.get("time_limit_s", 600.0),
+                          positive=True),
+        max_iter=_num(path, "evaluator.max_iter", ev.get("max_iter", 1500), kind=int, minimum=1),
+        coarse_to_fine=coarse, sampler=sampler,
+        seed=_num(path, "sampler.seed", smp.get("seed", 0), kind=int, minimum=0),
+        n_startup=_num(path, "sampler.n_startup", smp.get("n_startup", 10), kind=int, minimum=2),
+        surrogate={k: (int(v) if k in ("n_members", "hidden", "n_layers") else float(v))
+                   for k, v in sur.items()},
+        refine_top=_num(path, "refine.top", data.get("refine", {}).get("top", 1), kind=int,
+                        minimum=0),
+        storage_url=url, workers=workers, grid={k: list(v) for k, v in grid.items()},
+        grid_mode=grid_mode,
+        description=str(data.get("description", "")),
+    )
+
+
+def preset_specs() -> dict[str, Path]:
+    """The campaign presets shipped with the package, by name."""
+    return {p.stem: p for p in sorted(PRESET_DIR.glob("*.toml"))}

@@ -1,0 +1,75 @@
+"""Campaign trials as a table: for export, surrogates, reports and what-if."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from optuna.trial import TrialState
+
+from surrogates import gradient_column
+
+__all__ = ["trials_frame", "surrogate_box", "training_frame", "TARGET"]
+
+TARGET = "lap_time"
+
+
+def trials_frame(study, spec) -> pd.DataFrame:
+    """One row per trial: design, outcome, lap time, gradient, solver statistics."""
+    names = [d.name for d in spec.design] + list(spec.grid)
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        feasible = t.state == TrialState.COMPLETE and all(
+            v <= 0 for v in t.constraints.values())
+        outcome = {TrialState.COMPLETE: "solved" if feasible else "infeasible",
+                   TrialState.FAIL: "failed", TrialState.RUNNING: "running",
+                   TrialState.WAITING: "queued"}.get(t.state, t.state.name.lower())
+        row = {"trial": t.number, "outcome": outcome,
+               "proposal": t.system_attrs.get("chicane:proposal", ""),
+               "refined_from": t.user_attrs.get("refined_from"),
+               "retry_of": t.user_attrs.get("retry_of"),
+               TARGET: t.value if t.state == TrialState.COMPLETE else np.nan,
+               "feasible": bool(feasible)}
+        for n in names:
+            row[n] = t.params.get(n, np.nan)
+        for k in ("status", "iterations", "solve_time_s", "warm_started", "fail_reason",
+                  "infeasible_reason", "attempts", "artifact", "chicane:worker"):
+            if k in t.user_attrs:
+                row[k.replace("chicane:", "")] = t.user_attrs[k]
+        for n, g in (t.user_attrs.get("gradient") or {}).items():
+            row[gradient_column(TARGET, n)] = g
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def surrogate_box(spec):
+    """The design box the campaign's surrogates learn over (categoricals as 0..k-1 codes)."""
+    from surrogates import DesignBox, Variable
+
+    out = []
+    for d in spec.design:
+        if d.categorical:
+            out.append(Variable(d.name, 0.0, max(len(d.choices) - 1, 1)))
+        else:
+            out.append(Variable(d.name, d.low, d.high, d.scale == "log"))
+    for k, vals in spec.grid.items():
+        if isinstance(vals[0], str):
+            out.append(Variable(k, 0.0, max(len(vals) - 1, 1)))
+        else:
+            lo, hi = float(min(vals)), float(max(vals))
+            out.append(Variable(k, lo, hi if hi > lo else lo + 1.0))
+    return DesignBox(out)
+
+
+def choices_of(spec) -> dict:
+    ch = {d.name: list(d.choices) for d in spec.design if d.categorical}
+    ch.update({k: list(v) for k, v in spec.grid.items() if isinstance(v[0], str)})
+    return ch
+
+
+def training_frame(frame: pd.DataFrame, spec) -> pd.DataFrame:
+    """Finished trials with categoricals coded, ready for ``surrogates`` (refinements out)."""
+    df = frame[frame["outcome"].isin(["solved", "infeasible", "failed"])].copy()
+    df = df[df["proposal"] != "refine"]
+    for name, choices in choices_of(spec).items():
+        df[name] = df[name].map({c: float(i) for i, c in enumerate(choices)})
+    return df.reset_index(drop=True)

@@ -1,0 +1,270 @@
+"""Campaigns: spec validation, folders, the SIGKILL-and-resume contract, surrogates, what-if,
+reports and export."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+from campaigns.campaign import export_campaign, run_campaign, train_surrogates
+from campaigns.errors import CampaignError
+from campaigns.folder import CampaignFolder
+from campaigns.spec import load_spec, preset_specs
+from campaigns.whatif import whatif
+from campaigns.worker import distributions_of
+
+BASE = """
+name = "{name}"
+workers = 1
+
+[vehicle]
+preset = "yu2018-f3-electric"
+fixed = {{ mounting = "on-board" }}
+
+[track]
+name = "chicane-short"
+
+[design]
+base_speed_rpm = [3000, 12000]
+cpsr = [1.5, 6.0]
+gear_ratio = [4.0, 12.0]
+
+[budget]
+solves = {solves}
+
+[evaluator]
+spacing = 20.0
+time_limit_s = 300
+
+[sampler]
+name = "random"
+seed = 1
+n_startup = 3
+"""
+
+
+def write(tmp_path, text, name="c.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def spec_text(name="t", solves=4, **replace):
+    text = BASE.format(name=name, solves=solves)
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    return text
+
+
+def tree_digest(root: Path) -> str:
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*")):
+        if p.is_file():
+            h.update(str(p.relative_to(root)).encode())
+            h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({'workers = 1': 'workers = 1\nwokers = 2'}, "top level: unknown field 'wokers'"),
+    ({'spacing = 20.0': 'spacing = 20.0\nspacng = 3'}, "[evaluator]: unknown field 'spacng'"),
+    ({'gear_ratio = [4.0, 12.0]': 'gear_ratio = [2.0, 12.0]'},
+     "design.gear_ratio: [2, 12] - lies outside the catalogue's physical range [4, 12]"),
+    ({'cpsr = [1.5, 6.0]': 'cpsr = [5.0, 2.0]'},
+     "design.cpsr: `low < high` must hold, but got low=5, high=2"),
+    ({'cpsr = [1.5, 6.0]': 'cspr = [1.5, 6.0]'}, "design.cspr: unknown design variable"),
+    ({'name = "chicane-short"': 'file = "nowhere.csv"'}, "track.file:"),
+    ({'name = "chicane-short"': 'name = "chicane-shrt"'}, "track.name:"),
+    ({'solves = 4': 'solves = 0'}, "budget.solves: expected a finite number >= 1, got 0"),
+    ({'name = "random"': 'name = "annealing"'}, "sampler.name: expected one of"),
+])
+def test_spec_errors_name_the_field(tmp_path, change, message):
+    path = write(tmp_path, spec_text(**change))
+    with pytest.raises(CampaignError) as exc:
+        load_spec(path)
+    text = str(exc.value)
+    assert message in text and "\n" not in text
+    assert str(path) in text or "does not exist" in text
+
+
+def test_every_preset_loads():
+    presets = preset_specs()
+    assert {"demo", "paper-powertrain-onboard", "paper-powertrain-inwheel", "paper-mass-centre",
+            "paper-two-motor-pairs", "paper-antiroll", "paper-all-14",
+            "paper-table3-unsprung-mass", "paper-table4-unsprung-inertia"} <= set(presets)
+    for path in presets.values():
+        spec = load_spec(path)
+        assert spec.solves >= 1
+    t3 = load_spec(presets["paper-table3-unsprung-mass"])
+    assert t3.grid_points()[1] == {"unsprung_mass_front": 15.0, "unsprung_mass_rear": 17.0}
+    assert len(load_spec(presets["paper-all-14"]).design) == 14
+
+
+def test_bad_storage_and_foreign_folder_change_nothing(tmp_path):
+    spec = load_spec(write(tmp_path, spec_text(name="a")))
+    with pytest.raises(CampaignError, match="cannot be reached"):
+        CampaignFolder.create_or_open(spec, tmp_path / "x",
+                                      storage_url="sqlite:////no/such/dir/db.sqlite")
+    assert not (tmp_path / "x").exists()  # nothing left behind
+    CampaignFolder.create_or_open(spec, tmp_path / "a")
+    before = tree_digest(tmp_path / "a")
+    other = load_spec(write(tmp_path, spec_text(name="b"), "b.toml"))
+    with pytest.raises(CampaignError, match="belongs to campaign 'a', not 'b'"):
+        CampaignFolder.create_or_open(other, tmp_path / "a")
+    changed = load_spec(write(tmp_path, spec_text(name="a", **{"spacing = 20.0":
+                                                               "spacing = 10.0"}), "a2.toml"))
+    with pytest.raises(CampaignError, match="another vehicle, track, design box or evaluator"):
+        CampaignFolder.create_or_open(changed, tmp_path / "a")
+    with pytest.raises(CampaignError, match="not a campaign folder"):
+        CampaignFolder.open(tmp_path)
+    assert tree_digest(tmp_path / "a") == before
+
+
+def _analytic(p):
+    """Synthetic lap time over the unit box: gear ratio dominates, cpsr matters little."""
+    g = (p["gear_ratio"] - 4.0) / 8.0
+    n = (p["base_speed_rpm"] - 3000.0) / 9000.0
+    c = (p["cpsr"] - 1.5) / 4.5
+    v = 15.0 + 2.0 * (g - 0.4) ** 2 + 0.5 * (n - 0.6) ** 2 + 0.02 * c
+    grad = {"gear_ratio": 4.0 * (g - 0.4) / 8.0, "base_speed_rpm": 1.0 * (n - 0.6) / 9000.0,
+            "cpsr": 0.02 / 4.5}
+    return v, grad
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    """A campaign folder filled with analytic results (no solves), surrogates trained."""
+    tmp = tmp_path_factory.mktemp("syn")
+    spec = load_spec(write(tmp, spec_text(name="syn", solves=40) + "\n[surrogate]\nhidden = 32\n"))
+    folder = CampaignFolder.create_or_open(spec, tmp / "syn")
+    study = optuna.load_study(study_name="syn", storage=folder.storage())
+    dists = distributions_of(spec)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        p = {"base_speed_rpm": rng.uniform(3000, 12000), "cpsr": rng.uniform(1.5, 6.0),
+             "gear_ratio": rng.uniform(4.0, 12.0)}
+        v, g = _analytic(p)
+        study.add_trial(optuna.trial.create_trial(
+            params=p, distributions={k: dists[k] for k in p}, value=v,
+            user_attrs={"gradient": g, "status": "Solve_Succeeded"},
+            system_attrs={"constraints:violation": 0.0, "chicane:proposal": "random"}))
+    validation = train_surrogates(folder, study)
+    return folder, study, validation
+
+
+def test_surrogate_and_whatif_on_a_known_function(synthetic):
+    folder, study, validation = synthetic
+    assert validation["r2"] > 0.95  # smooth 3-D quadratic, 40 points with gradients
+    best = whatif(folder.root)
+    assert best["delta_to_best_s"] == 0.0
+    assert set(best) >= {"lap_time_s", "lap_time_std_s", "p_feasible", "delta_to_best_s"}
+    q = {"base_speed_rpm": 8400.0, "cpsr": 3.0, "gear_ratio": 7.2}  # the analytic optimum
+    out = whatif(folder.root, **q)
+    assert out["lap_time_s"] == pytest.approx(_analytic(q)[0], abs=0.02)
+    assert out["delta_to_best_s"] <= 0.01  # at least as good as the best sample, to noise
+    far = whatif(folder.root, gear_ratio=12.0)
+    assert far["delta_to_best_s"] > 0.2  # 2 * (1 - 0.4)^2 - ... : clearly worse
+    with pytest.raises(CampaignError, match="'gear_ration' is not a design variable.*"
+                                            "'gear_ratio'"):
+        whatif(folder.root, gear_ration=8.0)
+    with pytest.raises(CampaignError, match="gear_ratio = 20 lies outside"):
+        whatif(folder.root, gear_ratio=20.0)
+
+
+def test_whatif_command_line_json(synthetic):
+    folder, _, _ = synthetic
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "campaigns.cli", "whatif", str(folder.root),
+                           "--set", "gear_ratio=9", "--json"], capture_output=True, text=True)
+    elapsed = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert {"lap_time_s", "lap_time_std_s", "p_feasible"} <= set(out)
+    assert out["design"]["gear_ratio"] == 9.0
+    print(f"whatif wall time {elapsed:.2f} s")  # not asserted: machines are noisy
+
+
+def test_report_and_export(synthetic):
+    from campaigns.report import write_report
+
+    folder, study, _ = synthetic
+    page = write_report(folder.root, solve_preset=False)
+    text = page.read_text()
+    for word in ("fANOVA", "Sobol", "Local sensitivities", "Partial dependence",
+                 "cross-validation", "commit"):
+        assert word in text, word
+    imp = json.loads((page.parent / "importance.json").read_text())
+    st = {k: v["ST"] for k, v in imp["sobol"].items()}
+    # Analytic total indices ordering: gear_ratio >> base_speed_rpm >> cpsr.
+    assert st["gear_ratio"] > st["base_speed_rpm"] > st["cpsr"]
+    assert max(imp["fanova"], key=imp["fanova"].get) == "gear_ratio"
+    csv = export_campaign(folder.root)
+    import pandas as pd
+
+    df = pd.read_csv(csv)
+    assert len(df) == 40 and "dlap_time/dgear_ratio" in df.columns
+    assert (page.parent / "convergence.png").is_file()
+
+
+def _trials(root, name):
+    folder = CampaignFolder.open(root)
+    return optuna.load_study(study_name=name, storage=folder.storage()).get_trials()
+
+
+def test_sigkill_mid_solve_then_resume_loses_and_repeats_nothing(tmp_path):
+    """Real 14-DOF solves: kill the only worker with SIGKILL during a solve, resume, check."""
+    spec_path = write(tmp_path, spec_text(name="k", solves=3))
+    spec = load_spec(spec_path)
+    root = tmp_path / "k"
+    CampaignFolder.create_or_open(spec, root)
+    proc = subprocess.Popen([sys.executable, "-m", "campaigns.worker", str(root)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    victim = None
+    deadline = time.time() + 600
+    try:
+        while time.time() < deadline:
+            trials = _trials(root, "k")
+            done = [t for t in trials if t.state == TrialState.COMPLETE]
+            running = [t for t in trials if t.state == TrialState.RUNNING
+                       and t.user_attrs.get("chicane:worker", "").endswith(f":{proc.pid}")]
+            if done and running:
+                victim = running[0]
+                break
+            time.sleep(0.5)
+        assert victim is not None, "no solve completed and another started in time"
+        time.sleep(2.0)  # well inside the next solve (they take several seconds)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+    before = {t.number: (t.params, t.value) for t in _trials(root, "k")
+              if t.state == TrialState.COMPLETE}
+    assert before and victim.number not in before
+    run_campaign(spec_path, root=root, workers=1, progress=False, refine=False)
+    after = _trials(root, "k")
+    for n, (params, value) in before.items():  # nothing completed is lost
+        assert after[n].state == TrialState.COMPLETE and after[n].value == value
+        assert after[n].params == params
+    killed = after[victim.number]
+    assert killed.state == TrialState.FAIL and killed.user_attrs["reaped"] is True
+    redo = [t for t in after if t.user_attrs.get("retry_of") == victim.number]
+    assert len(redo) == 1 and redo[0].state == TrialState.COMPLETE  # the interrupted one redone
+    assert redo[0].params == victim.params
+    complete = [t for t in after if t.state == TrialState.COMPLETE]
+    keys = [tuple(sorted(t.params.items())) for t in complete]
+    assert len(keys) == len(set(keys))  # nothing repeated
+    assert len(complete) == 3  # the budget, exactly
+    folder = CampaignFolder.open(root)
+    for t in complete:  # every completed solve persisted, checksums intact
+        folder.load_solve(folder.root / Path(t.user_attrs["artifact"]).with_suffix(""))
