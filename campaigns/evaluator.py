@@ -129,7 +129,7 @@ class LapTimeEvaluator:
         if result.success:
             return result.lap_time_s, dict(result.gradient)
         if result.status in INFEASIBLE_STATUSES:
-            viol = float(result.raw.get("inf_pr", 1.0)) if result.raw else 1.0
-            raise Infeasible(f"IPOPT: {result.status}", value=result.lap_time_s,
-                             violation=max(viol, 1e-9))
+            # violation 1.0: a flag, not a measure (the solve result does not carry IPOPT's
+            # final primal infeasibility); the value is the last iterate's lap time
+            raise Infeasible(f"IPOPT: {result.status}", value=result.lap_time_s, violation=1.0)
         raise SolveFailed(f"IPOPT: {result.status} after {result.iterations} iterations")

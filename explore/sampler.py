@@ -190,29 +190,12 @@ class SurrogateSampler(BaseSampler):
         if model.kind == "gaussian-process" and self.model == "auto":
             # The GP won on held-out error: let Optuna's tuned GP-EI (log EI, multi-start
             # L-BFGS-B, constraint-aware) make the proposal rather than a second, weaker copy.
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                fb_space = self._fallback.infer_relative_search_space(study, trial)
-                params = self._fallback.sample_relative(study, trial, fb_space)
-            if params and all(n in params for n in box.names):
-                x = np.array([[params[n] for n in box.names]], dtype=float)
-                mu = float(model.predict_unit(box.to_unit(x))[0][0])
-                self._record(study, trial, "gp", mu)
-                study._storage.set_trial_system_attr(trial._trial_id, "chicane:model",
-                                                     model.kind)
+            params = self._gp_proposal(study, trial, box, model, "gp")
+            if params:
                 return params
         if self._ranks_badly(finished):
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                fb_space = self._fallback.infer_relative_search_space(study, trial)
-                params = self._fallback.sample_relative(study, trial, fb_space)
-            if params and all(n in params for n in box.names):
-                # The surrogate still predicts the fallback's design, so that its ranking of
-                # the coming results is measured and the sampler returns to it once it ranks
-                # well again.
-                x = np.array([[params[n] for n in box.names]], dtype=float)
-                mu = float(model.predict_unit(box.to_unit(x))[0][0])
-                self._record(study, trial, "gp-fallback", mu)
+            params = self._gp_proposal(study, trial, box, model, "gp-fallback")
+            if params:
                 return params
         pending = [t for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
                    if t.number != trial.number and all(n in t.params for n in box.names)]
@@ -222,6 +205,21 @@ class SurrogateSampler(BaseSampler):
         self._record(study, trial, "surrogate", mu)
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         return self._to_params(u, box, search_space)
+
+    def _gp_proposal(self, study, trial, box, model, how: str) -> dict | None:
+        """Optuna's GPSampler proposes; the surrogate still predicts that design, so that its
+        ranking of the coming results is measured (and the sampler returns to its own
+        proposals once it ranks well again)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            fb_space = self._fallback.infer_relative_search_space(study, trial)
+            params = self._fallback.sample_relative(study, trial, fb_space)
+        if not params or not all(n in params for n in box.names):
+            return None
+        x = np.array([[params[n] for n in box.names]], dtype=float)
+        self._record(study, trial, how, float(model.predict_unit(box.to_unit(x))[0][0]))
+        study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
+        return params
 
     # -- learning ------------------------------------------------------------------------------
     def _table(self, trials, box: DesignBox) -> pd.DataFrame:

@@ -268,3 +268,14 @@ def test_sigkill_mid_solve_then_resume_loses_and_repeats_nothing(tmp_path):
     folder = CampaignFolder.open(root)
     for t in complete:  # every completed solve persisted, checksums intact
         folder.load_solve(folder.root / Path(t.user_attrs["artifact"]).with_suffix(""))
+
+
+def test_grid_presets_queue_their_points_in_order(tmp_path):
+    spec = load_spec(preset_specs()["paper-table3-unsprung-mass"])
+    folder = CampaignFolder.create_or_open(spec, tmp_path / "t3")
+    trials = optuna.load_study(study_name=spec.name, storage=folder.storage()).get_trials()
+    assert [t.state for t in trials] == [TrialState.WAITING] * 4
+    assert spec.solves == 4
+    fixed = [t.system_attrs["fixed_params"] for t in trials]  # queued, not yet asked
+    got = [(p["unsprung_mass_front"], p["unsprung_mass_rear"]) for p in fixed]
+    assert got == [(11.0, 13.0), (15.0, 17.0), (19.0, 21.0), (23.0, 25.0)]  # Table III rows

@@ -1,0 +1,176 @@
+"""Campaign benchmarks on real 14-DOF solves (chicane-short, Hermite-Simpson, 20 m mesh).
+
+``--part samplers``: the powertrain-plus-mass-centre case (n_b, beta, i_g, l_f; on-board), one
+campaign per sampler (surrogate, gp, tpe) and seed, one worker each, the same solve budget.
+Reported: solves needed to come within 0.05 s of the best lap time any run found (median over
+seeds). Goal (issue 6): the surrogate sampler needs at most half of GPSampler's.
+
+``--part throughput``: one worker solving the same Sobol designs (a) with the NLP built once
+and each solve warm-started from the nearest stored solution, (b) rebuilding the problem and
+starting cold for every solve. Reported: median seconds per solve and solves per hour; goal 3x.
+
+Results go to ``bench/results/campaign``; ``--part report`` prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+OUT = Path(__file__).resolve().parent / "results" / "campaign"
+SPEC = """
+name = "{name}"
+workers = 1
+
+[vehicle]
+preset = "yu2018-f3-electric"
+fixed = {{ mounting = "on-board" }}
+
+[track]
+name = "chicane-short"
+
+[design]
+base_speed_rpm = [3000, 12000]
+cpsr = [1.5, 6.0]
+gear_ratio = [4.0, 12.0]
+cog_to_front_axle = [1.1, 1.9]
+
+[budget]
+solves = {budget}
+
+[evaluator]
+spacing = 20.0
+time_limit_s = 300
+
+[sampler]
+name = "{sampler}"
+seed = {seed}
+n_startup = 8
+
+[refine]
+top = 0
+"""
+
+
+def run_samplers(args) -> None:
+    from campaigns.campaign import run_campaign
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    for seed in range(args.seeds):
+        for sampler in args.samplers:
+            name = f"{sampler}-{seed}"
+            spec = OUT / f"{name}.toml"
+            spec.write_text(SPEC.format(name=name, budget=args.budget, sampler=sampler, seed=seed))
+            t = time.time()
+            run_campaign(spec, root=OUT / name, workers=1, progress=False, refine=False)
+            print(f"{name}: {time.time() - t:.0f} s", flush=True)
+
+
+def _curves():
+    import optuna
+
+    from campaigns.folder import CampaignFolder
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    curves = {}
+    for root in sorted(OUT.glob("*-*/campaign.json")):
+        folder = CampaignFolder.open(root.parent)
+        study = optuna.load_study(study_name=folder.spec.name, storage=folder.storage())
+        vals = []
+        for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number):
+            ok = t.state.name == "COMPLETE" and all(v <= 0 for v in t.constraints.values())
+            if t.state.name in ("COMPLETE", "FAIL") and not t.user_attrs.get("reaped"):
+                vals.append(t.value if ok else math.inf)
+        curves[folder.spec.name] = np.minimum.accumulate(vals) if vals else np.array([])
+    return curves
+
+
+def report(args) -> None:
+    curves = _curves()
+    if curves:
+        best = min(float(c.min()) for c in curves.values() if len(c))
+        print(f"best lap time any run found: {best:.4f} s; target best + 0.05 s")
+        print("| sampler | seeds | solves to best+0.05 s (per seed) | median | best after all |")
+        print("|---|---|---|---|---|")
+        by = {}
+        for name, c in curves.items():
+            sampler = name.rsplit("-", 1)[0]
+            hit = np.nonzero(c <= best + 0.05)[0]
+            by.setdefault(sampler, []).append((int(hit[0]) + 1 if len(hit) else math.inf,
+                                               float(c[-1]), len(c)))
+        for sampler, rows in by.items():
+            n = [r[0] for r in rows]
+            fmt = ", ".join(">" + str(r[2]) if math.isinf(r[0]) else str(r[0]) for r in rows)
+            med = statistics.median(n)
+            print(f"| {sampler} | {len(rows)} | {fmt} | "
+                  f"{'>budget' if math.isinf(med) else med} | "
+                  f"{statistics.median(r[1] for r in rows):.4f} |")
+    tp = OUT / "throughput.json"
+    if tp.exists():
+        d = json.loads(tp.read_text())
+        print(f"throughput, {d['n']} designs: build-once + warm start {d['warm_median_s']:.1f} s "
+              f"per solve ({3600 / d['warm_median_s']:.0f}/h), rebuild + cold start "
+              f"{d['cold_median_s']:.1f} s ({3600 / d['cold_median_s']:.0f}/h): "
+              f"{d['cold_median_s'] / d['warm_median_s']:.1f}x")
+
+
+def throughput(args) -> None:
+    import torch
+    from scipy.stats import qmc
+
+    from campaigns.evaluator import LapTimeEvaluator
+    from campaigns.folder import CampaignFolder
+    from campaigns.spec import load_spec
+
+    torch.set_num_threads(1)
+    OUT.mkdir(parents=True, exist_ok=True)
+    spec_path = OUT / "throughput.toml"
+    spec_path.write_text(SPEC.format(name="throughput", budget=args.n, sampler="random", seed=0))
+    spec = load_spec(spec_path)
+    root = OUT / "throughput"
+    if root.exists():
+        import shutil
+
+        shutil.rmtree(root)
+    folder = CampaignFolder.create_or_open(spec, root)
+    names = [d.name for d in spec.numeric]
+    lo = np.array([d.low for d in spec.numeric])
+    hi = np.array([d.high for d in spec.numeric])
+    X = lo + qmc.Sobol(len(names), seed=0).random(args.n + 1) * (hi - lo)
+    designs = [dict(zip(names, x, strict=True)) for x in X]
+    warm_ev = LapTimeEvaluator(spec, folder)
+    cold_ev = LapTimeEvaluator(spec, None, warm_start=False, reuse_problem=False)
+    warm_ev.solve(designs[0], stem=folder.solve_stem(0))  # the first solve of a worker is cold
+    warm, cold = [], []
+    for i, d in enumerate(designs[1:], start=1):  # side by side, alternating
+        t = time.perf_counter()
+        warm_ev.solve(d, stem=folder.solve_stem(i))
+        warm.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        cold_ev.solve(d)
+        cold.append(time.perf_counter() - t)
+        print(f"design {i}: warm {warm[-1]:.1f} s, rebuild+cold {cold[-1]:.1f} s", flush=True)
+    res = {"n": args.n, "warm_s": warm, "cold_s": cold, "warm_median_s": statistics.median(warm),
+           "cold_median_s": statistics.median(cold), "build_s": cold_ev.build_times}
+    (OUT / "throughput.json").write_text(json.dumps(res, indent=2))
+    report(args)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--part", choices=["samplers", "throughput", "report"], default="report")
+    ap.add_argument("--samplers", nargs="+", default=["surrogate", "gp", "tpe"])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--budget", type=int, default=25)
+    ap.add_argument("--n", type=int, default=8, help="designs for the throughput part")
+    a = ap.parse_args()
+    {"samplers": run_samplers, "throughput": throughput, "report": report}[a.part](a)
