@@ -554,7 +554,9 @@ class LapTimeProblem:
             parts += [XM.ravel(order="F"), UM.ravel(order="F"), AM.ravel(order="F")]
         return np.concatenate(parts)
 
-    def _guess_from(self, result: LapTimeResult, layout) -> np.ndarray:
+    def _guess_from(self, result: LapTimeResult, layout, p) -> np.ndarray:
+        """Initial guess interpolated from ``result`` (any mesh, any design variables): its
+        states and controls, with the accelerations of this problem's parameters ``p``."""
         traj = result.trajectory
         n_nodes = layout["n_nodes"]
         src_s = traj["s"].to_numpy()
@@ -577,11 +579,6 @@ class LapTimeProblem:
         XM = UM = None
         if layout["hs"]:
             XM, UM = block(0.5 * (self.s[:-1] + self.s[1:]))
-        p = (
-            np.array([result.design[n] for n in self.design_variables])
-            if self.design_variables
-            else np.zeros(0)
-        )
         return self._pack(layout, X, U, p, XM, UM)
 
     # ------------------------------------------------------------------ solve
@@ -639,7 +636,7 @@ class LapTimeProblem:
             duals = dict(lam_x0=raw["lam_x"], lam_g0=raw["lam_g"])
         else:
             if warm_start is not None:
-                w0 = self._guess_from(warm_start, layout)
+                w0 = self._guess_from(warm_start, layout, p)
             else:
                 w0, _ = self._qss_guess(layout, p)
             w0 = np.concatenate([w0, [p[self.design_variables.index(f)] for f in free]])

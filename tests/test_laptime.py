@@ -167,3 +167,18 @@ def test_paper_trends_unsprung_inertia_and_mass_centre(car):
     base = problem.solve()
     refined = problem.refine(free=["cog_to_front_axle"], warm_start=base)
     assert refined.success and refined.lap_time_s < base.lap_time_s - 1e-3
+
+
+def test_warm_start_from_a_problem_with_other_design_variables(car, skidpad, skidpad_result):
+    """A guess interpolated from another problem's result (here: one without design
+    parameters, on another mesh) takes this problem's parameters for its accelerations; the
+    solve reaches the cold solve's optimum. Tolerance 1e-5 relative: IPOPT's tol = 1e-6
+    bounds the scaled KKT error, not the objective; two converged runs of the same NLP from
+    different starts were measured 1.1e-6 apart here (a wrong local optimum or a broken guess
+    differs by far more)."""
+    other = fm.LapTimeProblem(car, skidpad, spacing=4.0,
+                              design_variables=("gear_ratio", "wheel_inertia"))
+    warm = other.solve({"gear_ratio": 8.0}, warm_start=skidpad_result)
+    cold = other.solve({"gear_ratio": 8.0})
+    assert warm.success and cold.success
+    assert warm.lap_time_s == pytest.approx(cold.lap_time_s, rel=1e-5)
