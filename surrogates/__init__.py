@@ -28,6 +28,7 @@ _EXPORTS = {
     "cross_validate": "surrogates.validation",
     "metrics": "surrogates.validation",
     "LiteModel": "surrogates.lite",
+    "GradientGP": "surrogates.gek",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -106,7 +106,7 @@ def test_surrogate_sampler_converges_on_a_quadratic_with_gradients():
     # at this budget is typically ~0.1 away).
     assert study.best_value - 1.0 < 1e-3, study.best_value
     kinds = {t.system_attrs.get("chicane:proposal") for t in study.trials[10:]}
-    assert kinds <= {"surrogate", "gp", "gp-fallback"}
+    assert kinds <= {"surrogate", "surrogate-explore", "gp", "gp-fallback"}
 
 
 def _seeded_study(n=14, seed=0, sampler=None, predicted=None):

@@ -241,3 +241,23 @@ def test_lite_export_matches_the_torch_model(fitted, tmp_path):
     np.testing.assert_allclose(std, s2, rtol=1e-9)
     np.testing.assert_allclose(p, clf.predict_proba(X), rtol=1e-9)
     assert lite.meta == {"best": 1.0} and lite.box == box
+
+
+def test_gradient_enhanced_gp_uses_gradients():
+    """GEK on the OTL circuit (6-D), 60 points: with gradients (60 x 7 data) the held-out RMSE
+    falls by far more than 30% (measured 10x), and the 90% interval stays calibrated."""
+    box, dfg = table("otl", 60, seed=0, grads=True)
+    X, y = held_out("otl")
+    plain = S.GradientGP(box, target="y", gradients=False).fit(dfg)
+    gek = S.GradientGP(box, target="y").fit(dfg)
+    mp = S.metrics(y, *plain.predict(X))
+    mg = S.metrics(y, *gek.predict(X))
+    assert gek.metadata["used_gradients"] and not plain.metadata["used_gradients"]
+    assert mg["r2"] >= 0.999 and mg["rmse"] <= 0.3 * mp["rmse"], (mg, mp)
+    assert 0.80 <= mg["coverage90"] <= 0.97, mg
+    # Its mean's autograd gradient matches the exact gradient (the data it was given).
+    fn, _ = FUNCTIONS["otl"]
+    span = box.high - box.low
+    g_true = gradient(fn, X[:200]) * span
+    rel = np.linalg.norm(gek.gradient(X[:200]) * span - g_true) / np.linalg.norm(g_true)
+    assert rel < 0.02, rel

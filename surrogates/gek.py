@@ -1,0 +1,168 @@
+"""Gradient-enhanced Gaussian process (GEK): a GP conditioned on values and gradients.
+
+With a squared-exponential ARD kernel k(x, x') = s2 exp(-1/2 sum_i (x_i - x'_i)^2 / l_i^2) the
+covariances of a function and its derivatives follow by differentiating the kernel
+(Rasmussen & Williams, "Gaussian Processes for Machine Learning", 2006, sec. 9.4; Solak et al.,
+"Derivative observations in Gaussian process models of dynamic systems", NIPS 2002):
+
+    cov(f(x), df(x')/dx'_j)          = k (x_j - x'_j) / l_j^2
+    cov(df(x)/dx_i, df(x')/dx'_j)    = k (delta_ij / l_i^2
+                                          - (x_i - x'_i)(x_j - x'_j) / (l_i^2 l_j^2))
+
+so n results with gradients in d dimensions condition the GP on n (d + 1) data. Hyperparameters
+(length scales, signal variance, value and gradient noise) maximise the log marginal
+likelihood (Adam on their logarithms). Written in torch so that the predictive mean and
+standard deviation are differentiable for acquisition optimisation. Without gradient columns it
+is an ordinary squared-exponential GP.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from .base import Surrogate
+from .box import DesignBox, SurrogateError
+from .table import TrainingData
+
+__all__ = ["GradientGP"]
+
+_DEFAULTS = dict(steps=80, lr=0.05, seed=0, init=None)
+
+
+class GradientGP(Surrogate):
+    """GEK on the unit box. Settings: steps=80 (Adam steps on the hyperparameters), lr=0.05,
+    seed=0, init=None (hyperparameters of a previous fit to start from: fewer steps needed)."""
+
+    kind = "gradient-gp"
+
+    def __init__(self, box: DesignBox, **kwargs):
+        base = {k: kwargs.pop(k) for k in ("target", "gradients", "feasible_column") if k in kwargs}
+        unknown = set(kwargs) - set(_DEFAULTS)
+        if unknown:
+            raise SurrogateError(f"GradientGP: unknown settings {sorted(unknown)}; known are "
+                                 f"{sorted(_DEFAULTS)}")
+        super().__init__(box, **base, **{**_DEFAULTS, **kwargs})
+
+    # -- kernel --------------------------------------------------------------------------------
+    @staticmethod
+    def _blocks(A, B, ell, grads_a: bool, grads_b: bool):
+        """Unit-variance kernel blocks between points A (m, d) and B (n, d)."""
+        inv2 = 1.0 / ell**2
+        diff = A[:, None, :] - B[None, :, :]  # (m, n, d)
+        k = torch.exp(-0.5 * (diff**2 * inv2).sum(-1))  # (m, n)
+        D = diff * inv2  # (m, n, d): (a_i - b_i) / l_i^2
+        m, n, d = D.shape
+        rows = [k]
+        if grads_b:
+            rows = [torch.cat([k, (k[..., None] * D).reshape(m, n * d)], dim=1)]
+        if not grads_a:
+            return rows[0]
+        kgf = -(k[..., None] * D).permute(0, 2, 1).reshape(m * d, n)
+        if not grads_b:
+            return torch.cat([rows[0], kgf], dim=0)
+        outer = D[..., :, None] * D[..., None, :]
+        kgg = k[:, :, None, None] * (torch.diag(inv2)[None, None] - outer)
+        kgg = kgg.permute(0, 2, 1, 3).reshape(m * d, n * d)
+        return torch.cat([rows[0], torch.cat([kgf, kgg], dim=1)], dim=0)
+
+    def _unpack(self, theta):
+        d = self.box.dim
+        ell = torch.exp(theta[:d].clamp(math.log(0.01), math.log(20.0)))
+        sf2 = torch.exp(theta[d].clamp(-6.0, 6.0))
+        sn2 = torch.exp(theta[d + 1].clamp(math.log(1e-8), 0.0))
+        sg2 = torch.exp(theta[d + 2].clamp(math.log(1e-8), 0.0))
+        return ell, sf2, sn2, sg2
+
+    def _factor(self, theta, U, target, n, with_g):
+        ell, sf2, sn2, sg2 = self._unpack(theta)
+        K = sf2 * self._blocks(U, U, ell, with_g, with_g)
+        noise = torch.full((K.shape[0],), 0.0, dtype=K.dtype)
+        noise[:n] = sn2
+        noise[n:] = sg2
+        K = K + torch.diag(noise + 1e-10 * sf2)
+        L, info = torch.linalg.cholesky_ex(K)
+        return L, int(info)
+
+    def _fit(self, data: TrainingData) -> None:
+        torch.manual_seed(int(self.params["seed"]))
+        U = torch.as_tensor(data.U, dtype=torch.float64)
+        n, d = U.shape
+        self.y_mean = float(np.mean(data.y))
+        self.y_std = float(np.std(data.y)) or 1.0
+        y = torch.as_tensor((data.y - self.y_mean) / self.y_std)
+        with_g = data.G is not None
+        target = torch.cat([y, torch.as_tensor(data.G / self.y_std).reshape(-1)]) if with_g else y
+        init = self.params.get("init")
+        theta0 = (torch.as_tensor(init, dtype=torch.float64) if init is not None else
+                  torch.tensor([math.log(0.3)] * d + [0.0, math.log(1e-4), math.log(1e-4)],
+                               dtype=torch.float64))
+        theta = theta0.clone().requires_grad_(True)
+        opt = torch.optim.Adam([theta], lr=float(self.params["lr"]))
+        steps = int(self.params["steps"]) if init is None else max(
+            10, int(self.params["steps"]) // 4)
+        best, best_theta = math.inf, theta0.clone()
+        with torch.enable_grad():
+            for _ in range(steps):
+                opt.zero_grad()
+                L, info = self._factor(theta, U, target, n, with_g)
+                if info:
+                    break
+                alpha = torch.cholesky_solve(target[:, None], L)
+                nll = 0.5 * (target[:, None] * alpha).sum() + torch.log(torch.diagonal(L)).sum()
+                if float(nll.detach()) < best:
+                    best, best_theta = float(nll.detach()), theta.detach().clone()
+                nll.backward()
+                opt.step()
+        self.theta = best_theta
+        with torch.no_grad():
+            L, info = self._factor(self.theta, U, target, n, with_g)
+            if info:
+                raise SurrogateError("GradientGP: kernel matrix not positive definite even "
+                                     "with noise; the table may hold repeated designs")
+            self._L = L
+            self._alpha = torch.cholesky_solve(target[:, None], L)
+        self._U, self._with_g = U, with_g
+        self.metadata.update({"nll": best, "length_scales": self._unpack(self.theta)[0].tolist()})
+
+    def torch_predict(self, u: torch.Tensor):
+        ell, sf2, _, _ = self._unpack(self.theta)
+        ks = sf2 * self._blocks(u, self._U, ell, False, self._with_g)  # (m, N)
+        mean = (ks @ self._alpha).squeeze(-1)
+        v = torch.linalg.solve_triangular(self._L, ks.T, upper=False)
+        var = (sf2 - (v**2).sum(0)).clamp_min(1e-12 * sf2)
+        return mean * self.y_std + self.y_mean, torch.sqrt(var) * self.y_std
+
+    def _predict_unit(self, U):
+        with torch.no_grad():
+            mean, std = self.torch_predict(torch.as_tensor(np.asarray(U, dtype=np.float64)))
+        return mean.numpy(), std.numpy()
+
+    def gradient_unit(self, U) -> np.ndarray:
+        u = torch.as_tensor(np.atleast_2d(np.asarray(U, dtype=np.float64))).requires_grad_(True)
+        with torch.enable_grad():
+            mean, _ = self.torch_predict(u)
+            (g,) = torch.autograd.grad(mean.sum(), u)
+        return g.numpy()
+
+    def loo_rmse(self) -> float:
+        """Leave-one-out RMSE of the values (closed form on the full value+gradient system)."""
+        N = self._L.shape[0]
+        Kinv = torch.cholesky_solve(torch.eye(N, dtype=torch.float64), self._L)
+        n = self._U.shape[0]
+        resid = self._alpha[:n, 0] / torch.diagonal(Kinv)[:n] * self.y_std
+        return float(torch.sqrt((resid**2).mean()))
+
+    def _state(self):
+        return {"theta": self.theta.numpy(), "U": self._U.numpy(), "L": self._L.numpy(),
+                "alpha": self._alpha.numpy(), "with_g": self._with_g, "y_mean": self.y_mean,
+                "y_std": self.y_std}
+
+    def _set_state(self, state) -> None:
+        self.theta = torch.as_tensor(state["theta"])
+        self._U, self._L = torch.as_tensor(state["U"]), torch.as_tensor(state["L"])
+        self._alpha, self._with_g = torch.as_tensor(state["alpha"]), bool(state["with_g"])
+        self.y_mean, self.y_std = state["y_mean"], state["y_std"]
+        self._fitted = True
