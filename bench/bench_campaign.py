@@ -83,6 +83,8 @@ def _curves():
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     curves = {}
     for root in sorted(OUT.glob("*-*/campaign.json")):
+        if root.parent.name.startswith("throughput"):
+            continue
         folder = CampaignFolder.open(root.parent)
         study = optuna.load_study(study_name=folder.spec.name, storage=folder.storage())
         vals = []
@@ -98,27 +100,30 @@ def report(args) -> None:
     curves = _curves()
     if curves:
         best = min(float(c.min()) for c in curves.values() if len(c))
-        print(f"best lap time any run found: {best:.4f} s; target best + 0.05 s")
-        print("| sampler | seeds | solves to best+0.05 s (per seed) | median | best after all |")
-        print("|---|---|---|---|---|")
-        by = {}
-        for name, c in curves.items():
-            sampler = name.rsplit("-", 1)[0]
-            hit = np.nonzero(c <= best + 0.05)[0]
-            by.setdefault(sampler, []).append((int(hit[0]) + 1 if len(hit) else math.inf,
-                                               float(c[-1]), len(c)))
-        for sampler, rows in by.items():
-            n = [r[0] for r in rows]
-            fmt = ", ".join(">" + str(r[2]) if math.isinf(r[0]) else str(r[0]) for r in rows)
-            med = statistics.median(n)
-            print(f"| {sampler} | {len(rows)} | {fmt} | "
-                  f"{'>budget' if math.isinf(med) else med} | "
-                  f"{statistics.median(r[1] for r in rows):.4f} |")
-    tp = OUT / "throughput.json"
-    if tp.exists():
+        print(f"best lap time any run found: {best:.4f} s")
+        for tol in (0.05, 0.01, 0.005):
+            print(f"\ntarget: best + {tol} s")
+            print("| sampler | seeds | solves to target (per seed) | median | best after all |")
+            print("|---|---|---|---|---|")
+            by = {}
+            for name, c in curves.items():
+                sampler = name.rsplit("-", 1)[0]
+                hit = np.nonzero(c <= best + tol)[0]
+                by.setdefault(sampler, []).append((int(hit[0]) + 1 if len(hit) else math.inf,
+                                                   float(c[-1]), len(c)))
+            for sampler, rows in sorted(by.items()):
+                n = [r[0] for r in rows]
+                fmt = ", ".join(">" + str(r[2]) if math.isinf(r[0]) else str(r[0])
+                                for r in rows)
+                med = statistics.median(n)
+                print(f"| {sampler} | {len(rows)} | {fmt} | "
+                      f"{'>budget' if math.isinf(med) else med} | "
+                      f"{statistics.median(r[1] for r in rows):.4f} |")
+    for tp in sorted(OUT.glob("throughput-*.json")):
         d = json.loads(tp.read_text())
-        print(f"throughput, {d['n']} designs: build-once + warm start {d['warm_median_s']:.1f} s "
-              f"per solve ({3600 / d['warm_median_s']:.0f}/h), rebuild + cold start "
+        print(f"throughput, {d['n']} designs ({d['designs']}): build-once + warm start "
+              f"{d['warm_median_s']:.1f} s"
+              f" per solve ({3600 / d['warm_median_s']:.0f}/h), rebuild + cold start "
               f"{d['cold_median_s']:.1f} s ({3600 / d['cold_median_s']:.0f}/h): "
               f"{d['cold_median_s'] / d['warm_median_s']:.1f}x")
 
@@ -133,20 +138,29 @@ def throughput(args) -> None:
 
     torch.set_num_threads(1)
     OUT.mkdir(parents=True, exist_ok=True)
-    spec_path = OUT / "throughput.toml"
-    spec_path.write_text(SPEC.format(name="throughput", budget=args.n, sampler="random", seed=0))
+    spec_path = OUT / f"throughput-{args.replay or 'sobol'}.toml"
+    spec_path.write_text(SPEC.format(name=spec_path.stem, budget=args.n, sampler="random",
+                                     seed=0))
     spec = load_spec(spec_path)
-    root = OUT / "throughput"
+    root = OUT / f"throughput-{args.replay or 'sobol'}"
     if root.exists():
         import shutil
 
         shutil.rmtree(root)
     folder = CampaignFolder.create_or_open(spec, root)
     names = [d.name for d in spec.numeric]
-    lo = np.array([d.low for d in spec.numeric])
-    hi = np.array([d.high for d in spec.numeric])
-    X = lo + qmc.Sobol(len(names), seed=0).random(args.n + 1) * (hi - lo)
-    designs = [dict(zip(names, x, strict=True)) for x in X]
+    if args.replay:
+        # the designs a real campaign asked for, in its order: what one worker sees
+        import optuna
+
+        src = CampaignFolder.open(OUT / args.replay)
+        trials = optuna.load_study(study_name=src.spec.name, storage=src.storage()).trials
+        designs = [{n: t.params[n] for n in names} for t in trials[: args.n + 1]]
+    else:
+        lo = np.array([d.low for d in spec.numeric])
+        hi = np.array([d.high for d in spec.numeric])
+        X = lo + qmc.Sobol(len(names), seed=0).random(args.n + 1) * (hi - lo)
+        designs = [dict(zip(names, x, strict=True)) for x in X]
     warm_ev = LapTimeEvaluator(spec, folder)
     cold_ev = LapTimeEvaluator(spec, None, warm_start=False, reuse_problem=False)
     warm_ev.solve(designs[0], stem=folder.solve_stem(0))  # the first solve of a worker is cold
@@ -159,9 +173,10 @@ def throughput(args) -> None:
         cold_ev.solve(d)
         cold.append(time.perf_counter() - t)
         print(f"design {i}: warm {warm[-1]:.1f} s, rebuild+cold {cold[-1]:.1f} s", flush=True)
-    res = {"n": args.n, "warm_s": warm, "cold_s": cold, "warm_median_s": statistics.median(warm),
+    res = {"n": args.n, "designs": args.replay or "sobol", "warm_s": warm, "cold_s": cold,
+           "warm_median_s": statistics.median(warm),
            "cold_median_s": statistics.median(cold), "build_s": cold_ev.build_times}
-    (OUT / "throughput.json").write_text(json.dumps(res, indent=2))
+    (OUT / f"throughput-{args.replay or 'sobol'}.json").write_text(json.dumps(res, indent=2))
     report(args)
 
 
@@ -172,5 +187,6 @@ if __name__ == "__main__":
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--budget", type=int, default=25)
     ap.add_argument("--n", type=int, default=8, help="designs for the throughput part")
+    ap.add_argument("--replay", help="throughput on the designs of this campaign (e.g. gp-0)")
     a = ap.parse_args()
     {"samplers": run_samplers, "throughput": throughput, "report": report}[a.part](a)

@@ -133,6 +133,7 @@ class SurrogateSampler(BaseSampler):
         self._fallback = GPSampler(seed=seed, warn_independent_sampling=False)
         self._intersection = IntersectionSearchSpace(include_pruned=True)
         self._cache: dict = {}
+        self._warp_params = None
         self.last_info: dict = {}
 
     def reseed_rng(self, seed: int | None = None) -> None:
@@ -187,7 +188,7 @@ class SurrogateSampler(BaseSampler):
             self._record(study, trial, "sobol")
             return self._to_params(self._sobol(trial.number, box.dim), box, search_space)
         finished = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL))
-        table = self._table(finished, box)
+        table = self._warp(self._table(finished, box), box)
         n_feasible = int(table["feasible"].sum()) if len(table) else 0
         if n_feasible < 3:  # nothing to learn a regression from yet
             self._record(study, trial, "sobol")
@@ -208,7 +209,8 @@ class SurrogateSampler(BaseSampler):
         P = box.to_unit(np.array([[t.params[n] for n in box.names] for t in pending])) \
             if pending else np.empty((0, box.dim))
         u, mu = self._propose(box, table, model, clf, P)
-        self._record(study, trial, "surrogate-explore" if self.exploring else "surrogate", mu)
+        self._record(study, trial, "surrogate-explore" if self.exploring else "surrogate",
+                     self._unwarp(mu))
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         return self._to_params(u, box, search_space)
 
@@ -223,11 +225,44 @@ class SurrogateSampler(BaseSampler):
         if not params or not all(n in params for n in box.names):
             return None
         x = np.array([[params[n] for n in box.names]], dtype=float)
-        self._record(study, trial, how, float(model.predict_unit(box.to_unit(x))[0][0]))
+        self._record(study, trial, how,
+                     self._unwarp(float(model.predict_unit(box.to_unit(x))[0][0])))
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         return params
 
     # -- learning ------------------------------------------------------------------------------
+    def _warp(self, table: pd.DataFrame, box: DesignBox) -> pd.DataFrame:
+        """Models learn z = log(y - min(y) + delta), delta = 10% of (median - min), and its
+        gradient dz = dy / (y - min + delta): a monotone output warping (the ranking, and so
+        the acquisition's choice, is that of y) that tames the far-off results a design box
+        always holds (a lap twice as long as the best one), which otherwise dominate the
+        fitted length scales. Measured on a 4-variable lap-time campaign: one 30 s lap among
+        15 s laps drove the unwarped model to propose box corners."""
+        self._warp_params = None
+        feas = table["feasible"].to_numpy(bool) if len(table) else np.zeros(0, bool)
+        if feas.sum() < 3:
+            return table
+        y = table.loc[feas, TARGET].to_numpy()
+        lo = float(y.min())
+        delta = 0.1 * (float(np.median(y)) - lo)
+        if not delta > 0:
+            return table
+        out = table.copy()
+        shifted = y - lo + delta
+        out.loc[feas, TARGET] = np.log(shifted)
+        for n in box.names:
+            col = gradient_column(TARGET, n)
+            if col in out.columns:
+                out.loc[feas, col] = out.loc[feas, col].to_numpy() / shifted
+        self._warp_params = (lo, delta)
+        return out
+
+    def _unwarp(self, z: float) -> float:
+        if self._warp_params is None:
+            return float(z)
+        lo, delta = self._warp_params
+        return float(np.exp(z) + lo - delta)
+
     def _table(self, trials, box: DesignBox) -> pd.DataFrame:
         rows = []
         for t in trials:
