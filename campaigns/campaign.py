@@ -124,7 +124,7 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
     if report and not interrupted:
         from .report import write_report
 
-        path = write_report(folder)
+        path = write_report(folder.root)
         print(f"report: {path}")
     return folder
 
