@@ -268,7 +268,6 @@ def _whatif(args) -> int:
         values[name.strip()] = value.strip()
     out = whatif(args.dir, **values)
     if args.solve:
-        from campaigns.campaign import load_study  # noqa: F401 - heavy imports only here
         from campaigns.evaluator import LapTimeEvaluator
         from campaigns.folder import CampaignFolder
 

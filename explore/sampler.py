@@ -134,7 +134,6 @@ class SurrogateSampler(BaseSampler):
         self._intersection = IntersectionSearchSpace(include_pruned=True)
         self._cache: dict = {}
         self._warp_params = None
-        self.last_info: dict = {}
 
     def reseed_rng(self, seed: int | None = None) -> None:
         """New random streams for the candidate pool and the helper samplers (the Sobol
@@ -166,7 +165,6 @@ class SurrogateSampler(BaseSampler):
         study._storage.set_trial_system_attr(trial._trial_id, PROPOSAL, how)
         if predicted is not None:
             study._storage.set_trial_system_attr(trial._trial_id, PREDICTED, float(predicted))
-        self.last_info = {"proposal": how, "predicted": predicted}
 
     def _to_params(self, u: np.ndarray, box: DesignBox, search_space) -> dict:
         x = box.from_unit(np.clip(u, 0.0, 1.0))

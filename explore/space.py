@@ -7,7 +7,6 @@ from collections.abc import Mapping
 
 from optuna.distributions import (
     BaseDistribution,
-    CategoricalDistribution,
     FloatDistribution,
     IntDistribution,
 )
@@ -58,5 +57,4 @@ def numeric_box(distributions: Mapping[str, BaseDistribution]) -> DesignBox:
 
 
 def is_numeric(d: BaseDistribution) -> bool:
-    return isinstance(d, (FloatDistribution, IntDistribution)) and not isinstance(
-        d, CategoricalDistribution)
+    return isinstance(d, (FloatDistribution, IntDistribution))

@@ -82,8 +82,17 @@ class Surrogate:
         return self._predict_unit(np.atleast_2d(np.asarray(U, dtype=float)))
 
     def gradient_unit(self, U) -> np.ndarray:
-        """d mean / d u by central differences (subclasses with autograd override this)."""
+        """d mean / d u: by autograd for models with a differentiable ``torch_predict``,
+        by central differences otherwise."""
         U = np.atleast_2d(np.asarray(U, dtype=float))
+        if hasattr(self, "torch_predict"):
+            import torch
+
+            u = torch.as_tensor(U, dtype=torch.float64).requires_grad_(True)
+            with torch.enable_grad():
+                mean, _ = self.torch_predict(u)
+                (g,) = torch.autograd.grad(mean.sum(), u)
+            return g.numpy()
         h = 1e-4
         out = np.empty_like(U)
         for j in range(U.shape[1]):

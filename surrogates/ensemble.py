@@ -156,13 +156,6 @@ class DeepEnsemble(Surrogate):
         m = self.net(u) * self.y_std + self.y_mean
         return m.mean(dim=0), self.scale * m.std(dim=0, unbiased=True)
 
-    def gradient_unit(self, U) -> np.ndarray:
-        u = torch.as_tensor(np.atleast_2d(np.asarray(U, dtype=np.float64))).requires_grad_(True)
-        with torch.enable_grad():
-            mean, _ = self.torch_predict(u)
-            (g,) = torch.autograd.grad(mean.sum(), u)
-        return g.numpy()
-
     # -- persistence ---------------------------------------------------------------------------
     def _state(self):
         return {

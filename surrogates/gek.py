@@ -140,13 +140,6 @@ class GradientGP(Surrogate):
             mean, std = self.torch_predict(torch.as_tensor(np.asarray(U, dtype=np.float64)))
         return mean.numpy(), std.numpy()
 
-    def gradient_unit(self, U) -> np.ndarray:
-        u = torch.as_tensor(np.atleast_2d(np.asarray(U, dtype=np.float64))).requires_grad_(True)
-        with torch.enable_grad():
-            mean, _ = self.torch_predict(u)
-            (g,) = torch.autograd.grad(mean.sum(), u)
-        return g.numpy()
-
     def loo_rmse(self) -> float:
         """Leave-one-out RMSE of the values (closed form on the full value+gradient system)."""
         N = self._L.shape[0]
