@@ -40,17 +40,20 @@ def load_study(folder: CampaignFolder, storage_url: str | None = None):
 
 def _summary(study) -> dict:
     trials = study.get_trials(deepcopy=False)
+    corrupt = study.user_attrs.get("chicane:corrupt", {})
     done = [t for t in trials if t.state == TrialState.COMPLETE
-            and t.system_attrs.get("chicane:proposal") != "refine"]
+            and t.system_attrs.get("chicane:proposal") != "refine"
+            and str(t.number) not in corrupt]
     feas = [t for t in done if all(v <= 0 for v in t.constraints.values())]
-    failed = [t for t in trials if t.state == TrialState.FAIL and not t.user_attrs.get("reaped")]
+    failed = [t for t in trials if t.state == TrialState.FAIL
+              and not t.user_attrs.get("requeued", t.user_attrs.get("reaped"))]
     running = [t for t in trials if t.state == TrialState.RUNNING]
     times = [t.user_attrs.get("solve_time_s") for t in done if t.user_attrs.get("solve_time_s")]
     best = min((t.value for t in feas), default=math.nan)
     return {"done": len(done), "feasible": len(feas), "failed": len(failed),
             "running": len(running), "best": best,
             "median_solve_s": float(np.median(times)) if times else math.nan,
-            "used": budget_used(study)}
+            "used": budget_used(study, corrupt)}
 
 
 def run_campaign(spec_path, *, root=None, workers: int | None = None,
@@ -60,15 +63,14 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
     """Create or resume the campaign of ``spec_path`` and run it to its budget."""
     spec = load_spec(spec_path)
     root = Path(root) if root is not None else default_dir(spec)
+    if budget is not None and budget < 1:
+        raise CampaignError(f"--budget {budget}: expected a positive number of solves")
     folder = CampaignFolder.create_or_open(spec, root, storage_url)
-    if budget is not None:
-        if budget < 1:
-            raise CampaignError(f"--budget {budget}: expected a positive number of solves")
-        folder.identity["solves"] = int(budget)
-    folder.set_deadline(hours if hours is not None else spec.hours)
     k = workers or spec.workers
     study = load_study(folder, storage_url)
-    solves = folder.identity.get("solves", spec.solves)
+    folder.set_budget(study, solves=budget, hours=hours if hours is not None else spec.hours)
+    _verify(folder, study)
+    solves = folder.solves_budget(study.user_attrs)
     cmd = [sys.executable, "-m", "campaigns.worker", str(folder.root)]
     if storage_url:
         cmd.append(storage_url)
@@ -112,6 +114,7 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
             bar.close()
     errors = [p.stderr.read().decode(errors="replace").strip() for p in procs
               if p.returncode not in (0, -signal.SIGTERM)]
+    errors = [e for e in errors if e] or errors
     if errors and not interrupted:
         tail = errors[0].splitlines()[-1] if errors[0] else "no output"
         raise CampaignError(f"a worker of {spec.name!r} stopped with an error: {tail} "
@@ -129,10 +132,23 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
     return folder
 
 
+def _verify(folder: CampaignFolder, study) -> list[dict]:
+    from .integrity import verify_campaign
+
+    found = verify_campaign(folder, study)
+    for f in found:
+        print(f"corrupt result of trial {f['trial']}: {f['reason']}; queued to be solved again",
+              flush=True)
+    return found
+
+
 def finish_campaign(folder: CampaignFolder, study=None) -> None:
     """Final refinement of the top designs (design variables free), then the surrogates."""
     study = study or load_study(folder)
     spec = folder.spec
+    if _verify(folder, study):
+        print("corrupted results were found after the workers stopped; run the campaign again "
+              "to re-solve them", flush=True)
     if spec.refine_top > 0 and spec.numeric:
         refine_top(folder, study, spec.refine_top)
     train_surrogates(folder, study)
@@ -146,8 +162,10 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
     trials = study.get_trials(deepcopy=False)
     done = {t.user_attrs.get("refined_from") for t in trials
             if t.system_attrs.get("chicane:proposal") == "refine"}
+    corrupt = study.user_attrs.get("chicane:corrupt", {})
     feas = sorted((t for t in trials if t.state == TrialState.COMPLETE
                    and all(v <= 0 for v in t.constraints.values())
+                   and str(t.number) not in corrupt
                    and t.system_attrs.get("chicane:proposal") != "refine"),
                   key=lambda t: t.value)[:top]
     todo = [t for t in feas if t.number not in done]
@@ -168,8 +186,10 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
         art = src.user_attrs.get("artifact")
         if art:
             try:
-                warm = folder.load_solve(folder.root / Path(art).with_suffix(""))
-            except Exception:  # noqa: BLE001 - a cold start then
+                warm = folder.load_solve(folder.root / Path(art).with_suffix(""),
+                                         json_sha256=src.user_attrs.get("artifact_sha256"))
+            except CampaignError as exc:  # corrupt: reported, a cold start then
+                print(f"  not warm-starting from trial {src.number}: {exc}", flush=True)
                 warm = None
         print(f"refining trial {src.number} (lap {src.value:.3f} s) with {free} free ...",
               flush=True)
@@ -244,7 +264,7 @@ def campaign_status(root, storage_url: str | None = None) -> str:
     spec = folder.spec
     frame = trials_frame(study, spec)
     s = _summary(study)
-    solves = folder.identity.get("solves", spec.solves)
+    solves = folder.solves_budget(study.user_attrs)
     lines = [f"campaign {spec.name}  ({folder.root})",
              f"  vehicle {spec.vehicle_ref}, track {spec.track_ref}, {spec.scheme} "
              f"{spec.spacing:g} m, sampler {spec.sampler}",

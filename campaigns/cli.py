@@ -1,7 +1,8 @@
 """The ``chicane`` command line.
 
 Subcommands: ``tire show``, ``vehicle show``, ``design list``, ``track show``, ``solve``,
-``simulate``, ``campaign run|worker|status|export|report|presets``, ``whatif`` and ``demo``.
+``simulate``, ``campaign run|create|worker|status|verify|export|report|presets``, ``whatif``
+and ``demo``.
 Bad input gives one line on stderr naming the file, key or value, and exit status 2;
 ``--debug`` shows the traceback instead.
 """
@@ -215,12 +216,61 @@ def _campaign_run(args) -> int:
     return 0
 
 
+def _campaign_create(args) -> int:
+    from campaigns.campaign import default_dir, load_study
+    from campaigns.folder import CampaignFolder
+    from campaigns.spec import PRESET_DIR, load_spec
+
+    spec_path = _resolve_spec(args.spec)
+    spec = load_spec(spec_path)
+    root = Path(args.dir) if args.dir else (
+        Path.cwd() / spec.name if spec_path.parent == PRESET_DIR else default_dir(spec))
+    folder = CampaignFolder.create_or_open(spec, root, args.storage)
+    study = load_study(folder, args.storage)
+    if args.budget is not None or args.hours is not None:
+        if args.budget is not None and args.budget < 1:
+            from campaigns.errors import CampaignError
+
+            raise CampaignError(f"--budget {args.budget}: expected a positive number of solves")
+        folder.set_budget(study, solves=args.budget, hours=args.hours)
+    from campaigns.storage import redact
+
+    print(f"campaign {spec.name} ready in {redact(folder.storage_url) or folder.root}")
+    print(f"campaign folder: {folder.root}")
+    return 0
+
+
 def _campaign_worker(args) -> int:
+    from campaigns.errors import CampaignError
+    from campaigns.folder import CampaignFolder
     from campaigns.worker import run_worker
 
-    n = run_worker(Path(args.dir), args.storage)
-    print(f"worker done: {n} solves")
-    return 0
+    if args.study:
+        if not args.storage:
+            raise CampaignError("--study needs --storage URL: the campaign is read from there")
+        root = Path(args.dir or Path.cwd() / args.study)
+        folder = CampaignFolder.join(args.storage, args.study, root)
+        return run_worker(folder.root, args.storage)
+    if not args.dir:
+        raise CampaignError("campaign worker: give a campaign folder DIR, or --storage URL "
+                            "--study NAME to join a campaign from its database")
+    return run_worker(Path(args.dir), args.storage)
+
+
+def _campaign_verify(args) -> int:
+    from campaigns.campaign import load_study
+    from campaigns.folder import CampaignFolder
+    from campaigns.integrity import verify_campaign
+
+    folder = CampaignFolder.open(args.dir)
+    study = load_study(folder, args.storage)
+    found = verify_campaign(folder, study, requeue=not args.no_requeue)
+    known = study.user_attrs.get("chicane:corrupt", {})
+    for f in found:
+        print(f"trial {f['trial']}: CORRUPT: {f['reason']}"
+              + ("" if args.no_requeue else "; queued to be solved again"))
+    print(f"{len(found)} newly corrupt, {len(known)} corrupt in all")
+    return 1 if found else 0
 
 
 def _campaign_status(args) -> int:
@@ -365,10 +415,25 @@ def _parser() -> argparse.ArgumentParser:
     crun.add_argument("--no-refine", action="store_true", help="skip the final refinement")
     crun.add_argument("--report", action="store_true", help="write the report at the end")
     crun.set_defaults(func=_campaign_run)
-    cwork = camp.add_parser("worker", help="join a running campaign from this process")
-    cwork.add_argument("dir")
-    cwork.add_argument("--storage", help="Optuna storage URL of the campaign")
+    ccre = camp.add_parser("create", help="create a campaign (and its database schema) once")
+    ccre.add_argument("spec", help="campaign TOML file or preset name")
+    ccre.add_argument("--dir", help="campaign folder (default: beside the spec, by name)")
+    ccre.add_argument("--storage", help="storage URL, e.g. postgresql://user@host/db")
+    ccre.add_argument("--budget", type=int, help="total number of solves")
+    ccre.add_argument("--hours", type=float, help="wall-clock budget [h] from now")
+    ccre.set_defaults(func=_campaign_create)
+    cwork = camp.add_parser("worker", help="one worker on a campaign (this machine or another)")
+    cwork.add_argument("dir", nargs="?", help="campaign folder (with --study: a local folder "
+                       "for logs and the artifact cache, default ./STUDY)")
+    cwork.add_argument("--storage", help="storage URL of the campaign")
+    cwork.add_argument("--study", help="join campaign STUDY from --storage (another machine)")
     cwork.set_defaults(func=_campaign_worker)
+    cver = camp.add_parser("verify", help="check every stored solve against its checksum")
+    cver.add_argument("dir")
+    cver.add_argument("--storage")
+    cver.add_argument("--no-requeue", action="store_true",
+                      help="report only; do not queue corrupt results to be solved again")
+    cver.set_defaults(func=_campaign_verify)
     cstat = camp.add_parser("status", help="table of a campaign's trials")
     cstat.add_argument("dir")
     cstat.add_argument("--storage")

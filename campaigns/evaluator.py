@@ -12,6 +12,7 @@ folder before it is reported.
 
 from __future__ import annotations
 
+import logging
 import time
 
 import numpy as np
@@ -24,6 +25,7 @@ from .spec import CampaignSpec
 __all__ = ["LapTimeEvaluator", "INFEASIBLE_STATUSES"]
 
 INFEASIBLE_STATUSES = ("Infeasible_Problem_Detected",)
+log = logging.getLogger("chicane.evaluator")
 
 
 class LapTimeEvaluator:
@@ -33,7 +35,7 @@ class LapTimeEvaluator:
 
         self.spec = spec
         self.folder = folder
-        self.warm_start = warm_start
+        self.warm_start = warm_start and spec.warm_start
         self.reuse_problem = reuse_problem
         self.base_vehicle = apply_design(load_vehicle(spec.vehicle_ref), spec.fixed)
         self.numeric = [d.name for d in spec.numeric] + [
@@ -47,7 +49,9 @@ class LapTimeEvaluator:
                 self.ranges[k] = (lo, hi if hi > lo else lo + 1.0, "linear")
         self._problems: dict[tuple, object] = {}
         self.build_times: list[float] = []
-        self.stats = {"warm": 0, "cold": 0}
+        self.stats = {"warm": 0, "cold": 0, "corrupt": 0}
+        self.last_save_s = 0.0
+        self._bad: set[str] = set()  # stems found corrupted: never a warm start again
 
     # -- problems ------------------------------------------------------------------------------
     def problem_for(self, structural: dict, spacing: float | None = None):
@@ -79,30 +83,38 @@ class LapTimeEvaluator:
         """The stored successful solve nearest to ``design`` (same structure and mesh)."""
         if self.folder is None:
             return None
+        from .folder import CorruptArtifact
+
         u = self._unit(design)
-        best, dist = None, np.inf
+        ranked = []
         for meta in self.folder.solve_index():
-            if not meta.get("success") or meta.get("free"):
+            if not meta.get("success") or meta.get("free") or meta["stem"] in self._bad:
                 continue
             if meta.get("structural", {}) != structural or abs(
                     meta.get("spacing", -1) - self.spec.spacing) > 1e-12:
                 continue
             try:
-                d = np.linalg.norm(self._unit(meta["design"]) - u)
+                ranked.append((float(np.linalg.norm(self._unit(meta["design"]) - u)),
+                               meta["stem"]))
             except KeyError:
                 continue
-            if d < dist:
-                best, dist = meta, d
-        if best is None:
-            return None
-        try:
-            return self.folder.load_solve(best["stem"])
-        except Exception:  # noqa: BLE001 - a damaged artifact only costs the warm start
-            return None
+        for _, stem in sorted(ranked)[:5]:
+            try:
+                return self.folder.load_solve(stem)
+            except CorruptArtifact as exc:  # reported, never read as data; try the next one
+                self._bad.add(stem)
+                self.stats["corrupt"] += 1
+                log.warning("not used as a warm start: %s", exc)
+        return None
 
     # -- evaluation ----------------------------------------------------------------------------
-    def solve(self, params: dict, *, attempt: int = 0, stem=None, trial=None):
-        """Solve one design; returns ``(lap_time, gradient)`` or raises an outcome."""
+    def solve(self, params: dict, *, attempt: int = 0, stem=None, trial=None,
+              attrs: dict | None = None):
+        """Solve one design; returns ``(lap_time, gradient)`` or raises an outcome.
+
+        Solver statistics and the artifact's name and checksum go to ``trial``'s user
+        attributes, or into ``attrs`` (the campaign worker writes them with the outcome, in one
+        retried step)."""
         structural = {k: params[k] for k in self.categorical if k in params}
         design = {k: float(params[k]) for k in self.numeric if k in params}
         problem = self.problem_for(structural)
@@ -117,15 +129,21 @@ class LapTimeEvaluator:
         result = problem.solve(design, warm_start=warm)
         extra = {"structural": structural, "spacing": self.spec.spacing, "attempt": attempt,
                  "warm_started": warm is not None}
+        out = {}
+        self.last_save_s = 0.0
         if stem is not None and self.folder is not None:
+            t0 = time.perf_counter()
             js = self.folder.save_solve(stem, result, extra)
-            if trial is not None:
-                trial.set_user_attr("artifact", str(js.relative_to(self.folder.root)))
+            self.last_save_s = time.perf_counter() - t0
+            out["artifact"] = str(js.relative_to(self.folder.root))
+            out["artifact_sha256"] = self.folder.last_sha256
+        out.update(status=result.status, iterations=result.iterations,
+                   solve_time_s=round(result.solve_time_s, 3), warm_started=warm is not None)
+        if attrs is not None:
+            attrs.update(out)
         if trial is not None:
-            trial.set_user_attr("status", result.status)
-            trial.set_user_attr("iterations", result.iterations)
-            trial.set_user_attr("solve_time_s", round(result.solve_time_s, 3))
-            trial.set_user_attr("warm_started", warm is not None)
+            for k, v in out.items():
+                trial.set_user_attr(k, v)
         if result.success:
             return result.lap_time_s, dict(result.gradient)
         if result.status in INFEASIBLE_STATUSES:

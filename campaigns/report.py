@@ -259,7 +259,8 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     # -- best design figures
     art = best_trial.user_attrs.get("artifact")
     if art:
-        result = folder.load_solve(folder.root / Path(art).with_suffix(""))
+        result = folder.load_solve(folder.root / Path(art).with_suffix(""),
+                                   json_sha256=best_trial.user_attrs.get("artifact_sha256"))
         track = load_track(spec.track_ref)
         pngs = solution_pngs(result, track, out)
         parts.append("<h2>Best design: racing line, speed, normal loads, tire forces</h2>")

@@ -26,8 +26,12 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     spacing = 20.0                     # mesh [m]
     scheme = "hermite-simpson"
     tol = 1e-6
-    time_limit_s = 600                 # per solve
+    time_limit_s = 600                 # per solve (IPOPT's wall-time limit; the worker kills a
+                                       # solve that overruns it by a grace period)
+    lease_s = 60                       # a running solve's lease, renewed every lease_s / 3;
+                                       # an expired lease marks the worker dead
     coarse_to_fine = false             # first solve of each worker on a 2x coarser mesh
+    warm_start = true                  # start from the nearest stored solution (false: cold)
 
     [sampler]
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
@@ -43,6 +47,8 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
 
     [storage]
     url = ""                           # default: an Optuna journal file in the campaign folder
+                                       # postgresql://user@host/db: several machines
+    outage_s = 600                     # how long workers retry through a storage outage
 
     [grid]                             # sampler = "grid": every combination, in order
                                        # ([sampler] grid_mode = "zip": element-wise)
@@ -73,11 +79,12 @@ _SECTIONS = {
     "vehicle": {"preset", "file", "fixed"},
     "track": {"name", "file"},
     "budget": {"solves", "hours"},
-    "evaluator": {"spacing", "scheme", "tol", "time_limit_s", "coarse_to_fine", "max_iter"},
+    "evaluator": {"spacing", "scheme", "tol", "time_limit_s", "coarse_to_fine", "max_iter",
+                  "lease_s", "warm_start"},
     "sampler": {"name", "seed", "n_startup", "grid_mode"},
     "surrogate": {"n_members", "hidden", "n_layers", "weight_decay"},
     "refine": {"top"},
-    "storage": {"url"},
+    "storage": {"url", "outage_s"},
 }
 SAMPLERS = ("surrogate", "gp", "tpe", "random", "grid")
 
@@ -113,12 +120,15 @@ class CampaignSpec:
     time_limit_s: float = 600.0
     max_iter: int = 1500
     coarse_to_fine: bool = False
+    lease_s: float = 60.0
+    warm_start: bool = True
     sampler: str = "surrogate"
     seed: int = 0
     n_startup: int = 10
     surrogate: dict = field(default_factory=dict)
     refine_top: int = 1
     storage_url: str = ""
+    outage_s: float = 600.0
     workers: int = 1
     grid: dict = field(default_factory=dict)
     grid_mode: str = "product"
@@ -140,7 +150,8 @@ class CampaignSpec:
     def fingerprint(self) -> str:
         """Hash of what defines the results (not the budget, workers or storage)."""
         keep = asdict(self)
-        for k in ("path", "solves", "hours", "workers", "storage_url", "description"):
+        for k in ("path", "solves", "hours", "workers", "storage_url", "description", "lease_s",
+                  "outage_s", "warm_start"):
             keep.pop(k)
         return hashlib.sha256(json.dumps(keep, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -220,8 +231,12 @@ def _design_range(path, name, spec) -> DesignRange:
     return DesignRange(name, low, high, scale)
 
 
-def load_spec(path) -> CampaignSpec:
-    """Read and validate a campaign TOML file; every error names the field."""
+def load_spec(path, base=None) -> CampaignSpec:
+    """Read and validate a campaign TOML file; every error names the field.
+
+    Relative vehicle and track files are resolved against ``base`` (default: the spec's own
+    folder); a campaign folder keeps a copy of the spec and loads it with the original folder
+    as ``base``."""
     path = Path(path)
     if not path.is_file():
         raise CampaignError(f"campaign spec {str(path)!r} does not exist")
@@ -238,7 +253,7 @@ def load_spec(path) -> CampaignSpec:
     name = data.get("name")
     if not isinstance(name, str) or not name.strip() or any(c in name for c in "/\\"):
         raise _err(path, "name", f"expected a non-empty name without slashes, got {name!r}")
-    base = path.parent
+    base = Path(base) if base is not None else path.parent
 
     veh = data.get("vehicle", {})
     preset, vfile = veh.get("preset"), veh.get("file")
@@ -337,6 +352,9 @@ def load_spec(path) -> CampaignSpec:
     url = data.get("storage", {}).get("url", "")
     if not isinstance(url, str):
         raise _err(path, "storage.url", f"expected a string, got {url!r}")
+    warm = ev.get("warm_start", True)
+    if not isinstance(warm, bool):
+        raise _err(path, "evaluator.warm_start", f"expected true or false, got {warm!r}")
     coarse = ev.get("coarse_to_fine", False)
     if not isinstance(coarse, bool):
         raise _err(path, "evaluator.coarse_to_fine", f"expected true or false, got {coarse!r}")
@@ -349,14 +367,18 @@ def load_spec(path) -> CampaignSpec:
         time_limit_s=_num(path, "evaluator.time_limit_s", ev.get("time_limit_s", 600.0),
                           positive=True),
         max_iter=_num(path, "evaluator.max_iter", ev.get("max_iter", 1500), kind=int, minimum=1),
-        coarse_to_fine=coarse, sampler=sampler,
+        coarse_to_fine=coarse, warm_start=warm,
+        lease_s=_num(path, "evaluator.lease_s", ev.get("lease_s", 60.0), minimum=2.0),
+        sampler=sampler,
         seed=_num(path, "sampler.seed", smp.get("seed", 0), kind=int, minimum=0),
         n_startup=_num(path, "sampler.n_startup", smp.get("n_startup", 10), kind=int, minimum=2),
         surrogate={k: (int(v) if k in ("n_members", "hidden", "n_layers") else float(v))
                    for k, v in sur.items()},
         refine_top=_num(path, "refine.top", data.get("refine", {}).get("top", 1), kind=int,
                         minimum=0),
-        storage_url=url, workers=workers, grid={k: list(v) for k, v in grid.items()},
+        storage_url=url, workers=workers,
+        outage_s=_num(path, "storage.outage_s", data.get("storage", {}).get("outage_s", 600.0),
+                      positive=True), grid={k: list(v) for k, v in grid.items()},
         grid_mode=grid_mode,
         description=str(data.get("description", "")),
     )

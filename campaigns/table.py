@@ -16,6 +16,7 @@ TARGET = "lap_time"
 def trials_frame(study, spec) -> pd.DataFrame:
     """One row per trial: design, outcome, lap time, gradient, solver statistics."""
     names = [d.name for d in spec.design] + list(spec.grid)
+    corrupt = study.user_attrs.get("chicane:corrupt", {})
     rows = []
     for t in study.get_trials(deepcopy=False):
         feasible = t.state == TrialState.COMPLETE and all(
@@ -23,6 +24,10 @@ def trials_frame(study, spec) -> pd.DataFrame:
         outcome = {TrialState.COMPLETE: "solved" if feasible else "infeasible",
                    TrialState.FAIL: "failed", TrialState.RUNNING: "running",
                    TrialState.WAITING: "queued"}.get(t.state, t.state.name.lower())
+        if t.state == TrialState.FAIL and t.user_attrs.get("requeued"):
+            outcome = "interrupted"  # redone as the trial with retry_of = this number
+        if str(t.number) in corrupt:  # its stored result failed its checksum: solved again
+            outcome, feasible = "corrupt", False
         row = {"trial": t.number, "outcome": outcome,
                "proposal": t.system_attrs.get("chicane:proposal", ""),
                "refined_from": t.user_attrs.get("refined_from"),
@@ -32,7 +37,8 @@ def trials_frame(study, spec) -> pd.DataFrame:
         for n in names:
             row[n] = t.params.get(n, np.nan)
         for k in ("status", "iterations", "solve_time_s", "warm_started", "fail_reason",
-                  "infeasible_reason", "attempts", "artifact", "chicane:worker"):
+                  "infeasible_reason", "attempts", "artifact", "chicane:worker",
+                  "resolve_of"):
             if k in t.user_attrs:
                 row[k.replace("chicane:", "")] = t.user_attrs[k]
         for n, g in (t.user_attrs.get("gradient") or {}).items():

@@ -1,21 +1,49 @@
-"""A campaign worker: a plain process that asks the study for designs and solves them.
+"""A campaign worker: a supervisor process and the solver process it runs.
 
 Started by ``chicane campaign run`` (several per machine), ``chicane campaign worker`` (another
-machine, a batch scheduler, systemd) or directly with ``python -m campaigns.worker DIR``. It
-builds the NLP once and solves until the budget (solves or the deadline) is spent or it gets
-SIGTERM, which it honours after the running solve. Before each ask it reaps trials left RUNNING
-by dead workers (same host: the process is gone; any host: no heartbeat for longer than two
-time limits plus five minutes), marks them FAIL with the reason and re-queues their design, so
-an interrupted solve is redone and nothing completed is repeated.
+machine, a batch scheduler, systemd) or directly with ``python -m campaigns.worker DIR``.
+
+The **supervisor** (:func:`run_worker`) is small: it starts the **solver process**
+(``python -m campaigns.worker --child ...``), which builds the NLP once and asks, solves and
+tells designs until the budget is spent. The supervisor
+
+* renews the lease of the running trial (user attribute ``chicane:lease_until``, every
+  ``lease_s / 3``), from its own process, so a long IPOPT call never starves it;
+* kills the solver process when an attempt overruns the time limit by a grace period
+  (IPOPT's own ``max_wall_time`` is checked only between iterations; a hang inside a function
+  evaluation is not) and records the trial FAIL with the reason;
+* records the running trial FAIL with the exit status when the solver process dies (abort,
+  segmentation fault, OOM kill), re-queues the design once, and starts a new solver process
+  (at most three crashes in a row);
+* forwards SIGTERM: the solver process stops after the running solve.
+
+The solver process dies with its supervisor (``PR_SET_PDEATHSIG``). A worker killed as a whole
+(SIGKILL, a lost machine) leaves its trial RUNNING with a lease that is no longer renewed;
+before each ask every solver process reaps such trials: on its own host when neither process is
+alive (at once), on any host when the lease has expired and the reaper itself has been
+connected to the storage for a whole lease (so an outage that stopped renewals everywhere is
+not mistaken for death). A reaped trial is FAIL with the reason and its design re-queued once.
+
+Storage calls of both processes are retried through outages (:func:`campaigns.storage.retrying`;
+``[storage] outage_s`` in the spec, default 600 s); a longer outage stops the worker with a
+one-line message. Every finished trial appends a line to ``logs/ledger-HOST-PID.jsonl``
+(trial, outcome, time spent in storage, sampling and solving).
+
+Test hook: ``CHICANE_FAULT=abort@N`` or ``hang@N`` makes the first solver process abort or hang
+at its N-th solve (to exercise the crash and time-limit paths); ``CHICANE_HOST`` overrides the
+host name a worker records (to play several machines on one).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
 import socket
+import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -23,12 +51,23 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
+from .errors import CampaignError
+
 __all__ = ["run_worker", "reap_dead_trials", "budget_used", "make_campaign_sampler",
-           "distributions_of"]
+           "distributions_of", "host_name", "WORKER", "LEASE", "STARTED"]
 
 WORKER = "chicane:worker"
+SUPERVISOR = "chicane:supervisor"
 STARTED = "chicane:started"
+LEASE = "chicane:lease_until"
 log = logging.getLogger("chicane.worker")
+EXIT_STORAGE = 3  # the solver process gave up on the storage: do not restart it
+EXIT_INPUT = 2
+MAX_CRASHES = 3
+
+
+def host_name() -> str:
+    return os.environ.get("CHICANE_HOST") or socket.gethostname()
 
 
 def distributions_of(spec) -> dict:
@@ -41,6 +80,39 @@ def distributions_of(spec) -> dict:
     for k, vals in spec.grid.items():
         out[k] = CategoricalDistribution(list(vals))
     return out
+
+
+class _TimedSampler(optuna.samplers.BaseSampler):
+    """Delegates to a sampler and adds up the time spent in it (for the per-trial ledger)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.seconds = 0.0
+
+    def _timed(self, fn, *args):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args)
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+    def infer_relative_search_space(self, study, trial):
+        return self._timed(self.inner.infer_relative_search_space, study, trial)
+
+    def sample_relative(self, study, trial, search_space):
+        return self._timed(self.inner.sample_relative, study, trial, search_space)
+
+    def sample_independent(self, study, trial, name, dist):
+        return self._timed(self.inner.sample_independent, study, trial, name, dist)
+
+    def before_trial(self, study, trial):
+        return self._timed(self.inner.before_trial, study, trial)
+
+    def after_trial(self, study, trial, state, values):
+        return self._timed(self.inner.after_trial, study, trial, state, values)
+
+    def reseed_rng(self):
+        self.inner.reseed_rng()
 
 
 def make_campaign_sampler(spec):
@@ -79,121 +151,508 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def reap_dead_trials(study, stale_after_s: float) -> list[int]:
-    """FAIL the RUNNING trials of dead workers and re-queue their designs; returns numbers."""
-    host = socket.gethostname()
+def _fail_and_requeue(study, t, reason: str, *, requeue: bool = True) -> bool:
+    """FAIL running trial ``t`` with ``reason``; re-queue its design unless it was itself the
+    redo of an interrupted trial. False when another process finished it first."""
+    storage = study._storage
+    again = requeue and "retry_of" not in t.user_attrs and len(t.params) > 0
+    try:
+        storage.set_trial_user_attr(t._trial_id, "fail_reason", reason)
+        storage.set_trial_user_attr(t._trial_id, "reaped", True)
+        storage.set_trial_user_attr(t._trial_id, "requeued", again)
+        storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+    except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
+        return False  # finished meanwhile (told, or reaped by another worker)
+    if again:
+        study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number},
+                            skip_if_exists=False)
+    return True
+
+
+def reap_dead_trials(study, lease_s: float, *, judge_leases: bool = True) -> list[int]:
+    """FAIL the RUNNING trials of dead workers and re-queue their designs; returns numbers.
+
+    Dead: on this host, neither the solver process nor its supervisor is alive; on any host,
+    the lease expired (only when ``judge_leases``: the caller saw the storage for a whole
+    lease). Trials without a lease (an ask whose reply was lost) are dead two leases plus a
+    minute after they started."""
+    host = host_name()
     reaped = []
     now = time.time()
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         who = t.user_attrs.get(WORKER)
-        started = t.user_attrs.get(STARTED, now)
-        dead = False
+        sup = t.user_attrs.get(SUPERVISOR)
+        lease = t.user_attrs.get(LEASE)
+        reason = None
         if who:
             h, _, pid = who.rpartition(":")
-            dead = (h == host and pid.isdigit() and not _alive(int(pid)))
-        if not dead and now - started > stale_after_s:
-            dead = True
-        if not dead:
+            if h == host and pid.isdigit() and not _alive(int(pid)) and not (
+                    isinstance(sup, int) and _alive(sup)):
+                reason = f"worker {who} died during the solve"
+        if reason is None and judge_leases:
+            if lease is not None and now > lease:
+                reason = (f"worker {who} stopped renewing its lease ({now - lease:.0f} s "
+                          "overdue): presumed dead")
+            elif lease is None:
+                started = t.user_attrs.get(STARTED) or (
+                    t.datetime_start.timestamp() if t.datetime_start else now)
+                if now - started > 2 * lease_s + 60:
+                    reason = "trial was asked but never claimed by a worker (lost reply)"
+        if reason is None:
             continue
-        try:
-            study._storage.set_trial_user_attr(t._trial_id, "fail_reason",
-                                               f"worker {who} died during the solve")
-            study._storage.set_trial_user_attr(t._trial_id, "reaped", True)
-            study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
-        except Exception:  # noqa: BLE001 - another worker reaped it first
-            continue
-        study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number},
-                            skip_if_exists=False)
-        reaped.append(t.number)
+        if _fail_and_requeue(study, t, reason):
+            reaped.append(t.number)
     return reaped
 
 
-def budget_used(study) -> int:
-    """Solves that count against the budget: finished (not reaped), running, not refinements."""
+def budget_used(study, corrupt: dict | None = None) -> int:
+    """Solves that count against the budget: finished (not interrupted and redone), running,
+    not refinements, not results found corrupted (those are solved again)."""
+    corrupt = study.user_attrs.get("chicane:corrupt", {}) if corrupt is None else corrupt
     n = 0
     for t in study.get_trials(deepcopy=False):
         if t.system_attrs.get("chicane:proposal") == "refine" or t.user_attrs.get("refine"):
             continue
+        if str(t.number) in corrupt:
+            continue
         if t.state == TrialState.COMPLETE or t.state == TrialState.RUNNING:
             n += 1
-        elif t.state == TrialState.FAIL and not t.user_attrs.get("reaped"):
+        elif t.state == TrialState.FAIL and not t.user_attrs.get("requeued",
+                                                                 t.user_attrs.get("reaped")):
             n += 1
     return n
 
 
+# ---------------------------------------------------------------------------------------------
+# the solver process
+
+class _Control:
+    """The solver process's line channel to its supervisor (a pipe; absent when run alone)."""
+
+    def __init__(self):
+        fd = os.environ.get("CHICANE_CONTROL_FD")
+        self.fh = os.fdopen(int(fd), "w", buffering=1) if fd else None
+
+    def send(self, *words) -> None:
+        if self.fh is not None:
+            self.fh.write(" ".join(str(w) for w in words) + "\n")
+            self.fh.flush()
+
+
+def _die_with_parent() -> None:
+    """Linux: this process gets SIGKILL when its parent (the supervisor) dies."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+class _Solver:
+    def __init__(self, root, storage_url, max_solves):
+        from .folder import CampaignFolder
+
+        self.folder = CampaignFolder.open(root)
+        if storage_url:  # opened (with retries) in run()
+            self.folder.identity = dict(self.folder.identity, storage_url=storage_url)
+        self.spec = self.folder.spec
+        self.url = self.folder.storage_url
+        self.outage_s = self.spec.outage_s
+        self.max_solves = max_solves
+        self.control = _Control()
+        self.me = f"{host_name()}:{os.getpid()}"
+        self.supervisor = int(os.environ.get("CHICANE_SUPERVISOR_PID", "0")) or None
+        self.connected_since = time.monotonic()
+        self.stop = False
+        self.fault = os.environ.get("CHICANE_FAULT", "")
+        self.ledger = self.folder.root / "logs" / f"ledger-{host_name()}-{os.getpid()}.jsonl"
+
+    def retry(self, fn, what):
+        from .storage import retrying
+
+        def lost(_exc):
+            self.connected_since = None
+
+        out = retrying(fn, what=what, url=self.url, budget_s=self.outage_s, on_retry=lost)
+        if self.connected_since is None:
+            self.connected_since = time.monotonic()
+            log.info("storage reachable again")
+        return out
+
+    def run(self) -> int:
+        import torch
+
+        from explore import run_objective
+
+        from .evaluator import LapTimeEvaluator
+
+        torch.set_num_threads(1)
+        folder, spec = self.folder, self.spec
+        folder.check_writable()
+        storage = self.retry(lambda: folder.storage(), "opening the storage")
+        sampler = _TimedSampler(make_campaign_sampler(spec))
+        study = self.retry(lambda: optuna.load_study(study_name=spec.name, storage=storage,
+                                                     sampler=sampler), "loading the study")
+        dists = distributions_of(spec)
+        evaluator = LapTimeEvaluator(spec, folder)
+        done = 0
+        log.info("solver %s started on %s (storage %s)", self.me, folder.root,
+                 folder.store.kind)
+        while not self.stop:
+            if self.max_solves is not None and done >= self.max_solves:
+                break
+            t_loop = time.perf_counter()
+            judge = (self.connected_since is not None
+                     and time.monotonic() - self.connected_since >= spec.lease_s)
+            reaped = self.retry(lambda j=judge: reap_dead_trials(study, spec.lease_s,
+                                                                 judge_leases=j),
+                                "reaping trials of dead workers")
+            if reaped:
+                log.info("reaped trials %s of dead workers; their designs are re-queued",
+                         reaped)
+            attrs = self.retry(lambda: study.user_attrs, "reading the budget")
+            deadline = folder.deadline_of(attrs)
+            if deadline is not None and time.time() >= deadline:
+                break
+            solves = folder.solves_budget(attrs)
+            if solves is not None and self.retry(
+                    lambda a=attrs: budget_used(study, a.get("chicane:corrupt", {})),
+                    "counting the budget") >= solves:
+                waiting = self.retry(lambda: study.get_trials(
+                    deepcopy=False, states=(TrialState.WAITING,)), "reading queued trials")
+                if not waiting:
+                    break
+            t_ask = time.perf_counter()
+            sampler.seconds = 0.0
+            trial = self.retry(lambda: study.ask(dists), "asking for a design")
+            sampling_s = sampler.seconds
+            t_claim = time.perf_counter()
+            claim = {WORKER: self.me, SUPERVISOR: self.supervisor, STARTED: time.time(),
+                     LEASE: time.time() + spec.lease_s}
+
+            def _claim(tr=trial, c=claim):
+                for k, v in c.items():
+                    tr.set_user_attr(k, v)
+
+            self.retry(_claim, f"claiming trial {trial.number}")
+            self.control.send("ASK", trial.number, trial._trial_id)
+            stem = folder.solve_stem(trial.number)
+            timing = {"reap_budget_s": t_ask - t_loop, "ask_s": t_claim - t_ask,
+                      "sampling_s": sampling_s, "claim_s": time.perf_counter() - t_claim,
+                      "solve_s": 0.0, "save_s": 0.0}
+            done += 1
+
+            _attrs: dict = {}
+
+            def objective(params, attempt=0, _stem=stem, _n=done, _t=timing, _a=_attrs):
+                self._fault(_n)
+                t0 = time.perf_counter()
+                try:
+                    return evaluator.solve(params, attempt=attempt, stem=_stem, trial=None,
+                                           attrs=_a)
+                finally:
+                    _t["solve_s"] += time.perf_counter() - t0 - evaluator.last_save_s
+                    _t["save_s"] += evaluator.last_save_s
+
+            outcome = run_objective(objective, trial.params,
+                                    on_attempt=lambda a, n=trial.number: self.control.send(
+                                        "SOLVE", n, a))
+            outcome.attrs.update(_attrs)
+            t_rec = time.perf_counter()
+            told = self._record(study, trial, outcome)
+            timing["record_s"] = time.perf_counter() - t_rec
+            self.control.send("TOLD", trial.number)
+            if outcome.error is not None:
+                log.error("trial %d raised %s", trial.number, outcome.attrs.get("fail_reason"))
+                raise outcome.error
+            self._ledger(trial, outcome.kind if told else "lost", timing)
+            log.info("trial %d: %s in %.1f s (solve %.1f s)", trial.number, outcome.kind,
+                     time.perf_counter() - t_loop, timing["solve_s"])
+        log.info("solver %s stops after %d solves", self.me, done)
+        return done
+
+    def _record(self, study, trial, outcome) -> bool:
+        from explore import record_outcome
+
+        def tell():
+            try:
+                record_outcome(study, trial, outcome)
+            except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
+                # the trial finished meanwhile: our own tell that committed before its reply
+                # was lost, or a reaper that judged us dead
+                state = study._storage.get_trial(trial._trial_id).state
+                if state == TrialState.FAIL and study._storage.get_trial(
+                        trial._trial_id).user_attrs.get("reaped"):
+                    return False
+            return True
+
+        ok = self.retry(tell, f"reporting trial {trial.number}")
+        if not ok:
+            log.warning("trial %d was reaped while it ran (lease expired); its result stays in "
+                        "%s but is not reported; the design was re-queued", trial.number,
+                        outcome.attrs.get("artifact"))
+        return ok
+
+    def _ledger(self, trial, kind, timing) -> None:
+        line = {"trial": trial.number, "outcome": kind, "params": trial.params,
+                "time": time.time(), **{k: round(v, 6) for k, v in timing.items()}}
+        try:
+            with open(self.ledger, "a") as fh:
+                fh.write(json.dumps(line) + "\n")
+        except OSError as exc:
+            log.warning("ledger %s not written: %s", self.ledger, exc)
+
+    def _fault(self, n: int) -> None:
+        kind, _, at = self.fault.partition("@")
+        if not kind or not at.isdigit() or int(at) != n:
+            return
+        log.warning("CHICANE_FAULT: %s at solve %d", kind, n)
+        if kind == "abort":
+            os.abort()
+        if kind == "hang":
+            while True:
+                time.sleep(3600)
+
+
+def _child_main(root, storage_url, max_solves) -> int:
+    from .storage import StorageUnavailable
+
+    _die_with_parent()
+    solver = None
+    try:
+        solver = _Solver(root, storage_url, max_solves)
+        _setup_logging(solver.folder.root, "solver")
+
+        def on_term(signum, frame):  # noqa: ARG001
+            solver.stop = True
+            log.info("SIGTERM: stopping after the running solve")
+
+        signal.signal(signal.SIGTERM, on_term)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        solver.run()
+        return 0
+    except StorageUnavailable as exc:
+        log.error("%s", exc)
+        print(f"chicane worker: {exc}; stopping", file=sys.stderr)
+        return EXIT_STORAGE
+    except CampaignError as exc:
+        log.error("%s", exc)
+        print(f"chicane worker: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+# ---------------------------------------------------------------------------------------------
+# the supervisor
+
+def _setup_logging(root: Path, role: str) -> None:
+    path = Path(root) / "logs" / f"worker-{host_name()}-{os.getpid()}.log"
+    try:
+        handler: logging.Handler = logging.FileHandler(path)
+    except OSError:
+        handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"%(asctime)s {role} %(levelname)s %(message)s"))
+    root_log = logging.getLogger()
+    root_log.handlers[:] = [handler]
+    root_log.setLevel(logging.INFO)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+
+def _exit_reason(code: int) -> str:
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit status {code}"
+
+
+class _Supervisor:
+    def __init__(self, folder, storage_url, max_solves):
+        self.folder = folder
+        self.spec = folder.spec
+        self.storage_url = storage_url
+        self.max_solves = max_solves
+        self.current: dict | None = None  # {"number", "trial_id", "attempt", "since"}
+        self.lock = threading.Lock()
+        self.child: subprocess.Popen | None = None
+        self.stop = False
+        self.storage = None
+        self.told = 0  # trials the solver processes reported, in all
+
+    def _storage(self):
+        if self.storage is None:
+            self.storage = self.folder.storage(self.storage_url)
+        return self.storage
+
+    def _read(self, fd: int) -> None:
+        buf = b""
+        while True:
+            try:
+                chunk = os.read(fd, 4096)
+            except OSError:
+                return
+            if not chunk:
+                return
+            buf += chunk
+            while b"\n" in buf:
+                line, buf = buf.split(b"\n", 1)
+                words = line.decode().split()
+                with self.lock:
+                    if words[0] == "ASK":
+                        self.current = {"number": int(words[1]), "trial_id": int(words[2]),
+                                        "attempt": 0, "since": time.monotonic()}
+                    elif words[0] == "SOLVE" and self.current:
+                        self.current.update(attempt=int(words[2]), since=time.monotonic())
+                    elif words[0] == "TOLD":
+                        self.current = None
+                        self.told += 1
+
+    def _renew(self, cur: dict) -> None:
+        try:
+            self._storage().set_trial_user_attr(cur["trial_id"], LEASE,
+                                                time.time() + self.spec.lease_s)
+        except Exception as exc:  # noqa: BLE001 - finished meanwhile, or an outage: next time
+            log.info("lease of trial %d not renewed: %s", cur["number"],
+                     str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+
+    def _fail_current(self, cur: dict, reason: str, *, requeue: bool) -> None:
+        from .storage import retrying
+
+        def do():
+            study = optuna.load_study(study_name=self.spec.name, storage=self._storage())
+            t = study._storage.get_trial(cur["trial_id"])
+            if t.state != TrialState.RUNNING:
+                return False
+            return _fail_and_requeue(study, t, reason, requeue=requeue)
+
+        try:
+            if retrying(do, what=f"recording the failure of trial {cur['number']}",
+                        url=self.folder.storage_url, budget_s=self.spec.outage_s):
+                log.warning("trial %d FAIL: %s", cur["number"], reason)
+        except CampaignError as exc:
+            log.error("%s (the lease of trial %d will expire instead)", exc, cur["number"])
+
+    def _spawn(self, fault: str | None) -> tuple[subprocess.Popen, int]:
+        r, w = os.pipe()
+        env = dict(os.environ, CHICANE_CONTROL_FD=str(w), CHICANE_SUPERVISOR_PID=str(os.getpid()))
+        env.pop("CHICANE_FAULT", None)
+        if fault:
+            env["CHICANE_FAULT"] = fault
+        cmd = [sys.executable, "-m", "campaigns.worker", "--child", str(self.folder.root),
+               self.storage_url or "", str(self.max_solves or "")]
+        child = subprocess.Popen(cmd, env=env, pass_fds=(w,), stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.PIPE)
+        os.close(w)
+        return child, r
+
+    def run(self) -> int:
+        spec = self.spec
+        grace = max(10.0, 0.25 * spec.time_limit_s)
+        crashes = 0
+        fault = os.environ.get("CHICANE_FAULT")
+
+        def on_term(signum, frame):  # noqa: ARG001
+            self.stop = True
+            if self.child is not None and self.child.poll() is None:
+                self.child.send_signal(signal.SIGTERM)
+
+        signal.signal(signal.SIGTERM, on_term)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        while True:
+            self.child, rfd = self._spawn(fault)
+            fault = None  # the fault hook fires in the first solver process only
+            reader = threading.Thread(target=self._read, args=(rfd,), daemon=True)
+            reader.start()
+            err_chunks: list[bytes] = []
+            err_reader = threading.Thread(
+                target=lambda c=self.child, e=err_chunks: e.append(c.stderr.read()), daemon=True)
+            err_reader.start()
+            last_renew, renewed_for = 0.0, None
+            told_at_spawn = self.told
+            while self.child.poll() is None:
+                time.sleep(0.2)
+                with self.lock:
+                    cur = dict(self.current) if self.current else None
+                if cur is None:
+                    continue
+                now = time.monotonic()
+                if renewed_for != cur["number"]:  # the solver claimed it with a fresh lease
+                    renewed_for, last_renew = cur["number"], now
+                if now - last_renew >= spec.lease_s / 3:
+                    self._renew(cur)
+                    last_renew = now
+                if now - cur["since"] > spec.time_limit_s + grace:
+                    ran = now - cur["since"]
+                    self.child.kill()
+                    self.child.wait()
+                    self._fail_current(cur, (
+                        f"solve exceeded its time limit: attempt {cur['attempt']} ran "
+                        f"{ran:.0f} s, limit {spec.time_limit_s:g} s + {grace:g} s grace; the "
+                        "solver process was killed"), requeue=False)
+                    with self.lock:
+                        self.current = None
+            code = self.child.wait()
+            reader.join(timeout=5)
+            err_reader.join(timeout=5)
+            os.close(rfd)
+            stderr = b"".join(err_chunks).decode(errors="replace").strip()
+            with self.lock:
+                cur, self.current = self.current, None
+            if self.told > told_at_spawn:
+                crashes = 0  # it did useful work before it died
+            if code == 0 or (self.stop and code in (0, -signal.SIGTERM)):
+                return 0
+            if code in (EXIT_STORAGE, EXIT_INPUT):
+                if stderr:
+                    print(stderr.splitlines()[-1], file=sys.stderr)
+                return code
+            if cur is not None:
+                self._fail_current(cur, f"solver process {_exit_reason(code)} during the solve",
+                                   requeue=True)
+                crashes += 1
+            elif code != -signal.SIGKILL:
+                crashes += 1
+            log.error("solver process %s%s", _exit_reason(code),
+                      f": {stderr.splitlines()[-1]}" if stderr else "")
+            if self.stop:
+                return 0
+            if crashes >= MAX_CRASHES:
+                msg = (f"solver process crashed {crashes} times in a row (last: "
+                       f"{_exit_reason(code)}); this worker stops")
+                log.error(msg)
+                print(f"chicane worker: {msg}", file=sys.stderr)
+                return 1
+            log.info("starting a new solver process")
+
+
 def run_worker(root, storage_url: str | None = None, *, max_solves: int | None = None) -> int:
-    """Solve designs of the campaign in ``root`` until the budget is spent; returns solves."""
-    import torch
-
-    from explore import evaluate_trial
-
-    from .evaluator import LapTimeEvaluator
+    """Run one worker (supervisor + solver process) on the campaign in ``root`` until the
+    budget is spent; returns the exit status (0: budget spent or stopped by SIGTERM)."""
     from .folder import CampaignFolder
 
-    torch.set_num_threads(1)
     folder = CampaignFolder.open(root)
-    spec = folder.spec
-    logging.basicConfig(
-        filename=str(folder.root / "logs" / f"worker-{socket.gethostname()}-{os.getpid()}.log"),
-        level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    stop = {"flag": False}
-
-    def on_term(signum, frame):  # noqa: ARG001
-        stop["flag"] = True
-        log.info("SIGTERM: stopping after the running solve")
-
-    signal.signal(signal.SIGTERM, on_term)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the parent, which asks us
-    storage = folder.storage(storage_url)
-    study = optuna.load_study(study_name=spec.name, storage=storage,
-                              sampler=make_campaign_sampler(spec))
-    dists = distributions_of(spec)
-    evaluator = LapTimeEvaluator(spec, folder)
-    me = f"{socket.gethostname()}:{os.getpid()}"
-    stale = 2 * spec.time_limit_s + 300
-    done = 0
-    log.info("worker %s started on %s", me, folder.root)
-    while not stop["flag"]:
-        if max_solves is not None and done >= max_solves:
-            break
-        reaped = reap_dead_trials(study, stale)
-        if reaped:
-            log.info("reaped trials %s of dead workers; their designs are re-queued", reaped)
-        if folder.deadline is not None and time.time() >= folder.deadline:
-            break
-        solves = folder.identity.get("solves", spec.solves)
-        if solves is not None and budget_used(study) >= solves:
-            waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
-            if not waiting:
-                break
-        trial = study.ask(dists)
-        trial.set_user_attr(WORKER, me)
-        trial.set_user_attr(STARTED, time.time())
-        stem = folder.solve_stem(trial.number)
-
-        def objective(params, attempt=0, _trial=trial, _stem=stem):
-            return evaluator.solve(params, attempt=attempt, stem=_stem, trial=_trial)
-
-        t0 = time.perf_counter()
-        try:
-            outcome = evaluate_trial(study, trial, objective)
-        except Exception:
-            log.exception("trial %d raised", trial.number)
-            raise
-        done += 1
-        log.info("trial %d: %s in %.1f s", trial.number, outcome, time.perf_counter() - t0)
-    log.info("worker %s stops after %d solves", me, done)
-    return done
+    folder.check_writable()
+    _setup_logging(folder.root, "supervisor")
+    log.info("worker %s:%d starts on %s", host_name(), os.getpid(), folder.root)
+    return _Supervisor(folder, storage_url, max_solves).run()
 
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--child":
+        root, url = argv[1], argv[2] if len(argv) > 2 else ""
+        max_solves = int(argv[3]) if len(argv) > 3 and argv[3] else None
+        return _child_main(Path(root), url or None, max_solves)
     if not argv:
         print("usage: python -m campaigns.worker DIR [STORAGE_URL]", file=sys.stderr)
         return 2
-    run_worker(Path(argv[0]), argv[1] if len(argv) > 1 else None)
-    return 0
+    try:
+        return run_worker(Path(argv[0]), argv[1] if len(argv) > 1 else None)
+    except CampaignError as exc:
+        print(f"chicane worker: {exc}", file=sys.stderr)
+        return EXIT_INPUT
 
 
 if __name__ == "__main__":

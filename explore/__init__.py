@@ -7,12 +7,21 @@ gradient-based refinement of the best designs.
 """
 
 from .errors import ExploreError, Infeasible, SolveFailed
-from .minimize import evaluate_trial, make_sampler, minimize, refine_lbfgsb
+from .minimize import (
+    Outcome,
+    evaluate_trial,
+    make_sampler,
+    minimize,
+    record_outcome,
+    refine_lbfgsb,
+    run_objective,
+)
 from .sampler import SurrogateSampler, constraints_of, is_feasible
 from .space import as_distributions, numeric_box
 
 __all__ = [
     "ExploreError",
+    "Outcome",
     "Infeasible",
     "SolveFailed",
     "SurrogateSampler",
@@ -23,5 +32,7 @@ __all__ = [
     "make_sampler",
     "minimize",
     "numeric_box",
+    "record_outcome",
     "refine_lbfgsb",
+    "run_objective",
 ]

@@ -7,6 +7,7 @@ import math
 import multiprocessing
 import threading
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 import optuna
@@ -19,7 +20,8 @@ from .errors import ExploreError, Infeasible, SolveFailed
 from .sampler import PROPOSAL, SurrogateSampler, is_feasible
 from .space import as_distributions, numeric_box
 
-__all__ = ["minimize", "make_sampler", "evaluate_trial", "refine_lbfgsb"]
+__all__ = ["minimize", "make_sampler", "evaluate_trial", "run_objective", "record_outcome",
+           "Outcome", "refine_lbfgsb"]
 
 SAMPLERS = ("surrogate", "gp", "tpe", "random")
 
@@ -70,6 +72,67 @@ def _split(out, names) -> tuple[float, dict | None]:
     return float(out), None
 
 
+@dataclass
+class Outcome:
+    """What one evaluation of a trial produced, before it is told to the study.
+
+    ``kind`` is ``"complete"``, ``"infeasible"``, ``"fail"`` or ``"error"`` (an exception that
+    is a bug, not an outcome: ``error`` holds it, to be raised after the trial is recorded)."""
+
+    kind: str
+    value: float | None = None
+    violation: float | None = None
+    attrs: dict = field(default_factory=dict)
+    error: BaseException | None = None
+
+
+def run_objective(objective: Callable, params: Mapping, on_attempt=None) -> Outcome:
+    """Evaluate ``objective`` on ``params`` with the loop's retry rule, touching no storage.
+
+    A :class:`SolveFailed` is retried once (with ``attempt=1`` when the objective accepts it).
+    ``on_attempt(attempt)`` is called before each attempt (a worker reports it to its
+    supervisor's watchdog)."""
+    params = dict(params)
+    with_attempt = _accepts_attempt(objective)
+    reason = None
+    for attempt in (0, 1):
+        if on_attempt is not None:
+            on_attempt(attempt)
+        try:
+            out = objective(params, attempt=attempt) if with_attempt else objective(params)
+        except Infeasible as exc:
+            return Outcome("infeasible", exc.value, exc.violation,
+                           {"infeasible_reason": exc.reason, "attempts": attempt + 1})
+        except SolveFailed as exc:
+            reason = exc.reason
+            continue
+        except BaseException as exc:
+            return Outcome("error", attrs={"fail_reason": f"{type(exc).__name__}: {exc}"},
+                           error=exc)
+        value, grad = _split(out, list(params))
+        if not math.isfinite(value):
+            return Outcome("fail", attrs={
+                "fail_reason": f"objective returned a non-finite value {value}"})
+        attrs = {"attempts": attempt + 1}
+        if grad is not None:
+            attrs["gradient"] = grad
+        return Outcome("complete", value, 0.0, attrs)
+    return Outcome("fail", attrs={"fail_reason": str(reason), "attempts": 2})
+
+
+def record_outcome(study: optuna.Study, trial: optuna.Trial, outcome: Outcome) -> str:
+    """Tell the study ``outcome`` of ``trial``: COMPLETE with a value (and the constraint
+    ``violation``: 0 feasible, > 0 infeasible) or FAIL; user attributes first."""
+    for key, value in outcome.attrs.items():
+        trial.set_user_attr(key, value)
+    if outcome.kind in ("complete", "infeasible"):
+        trial.set_constraint("violation", outcome.violation)
+        study.tell(trial, outcome.value)
+    else:
+        study.tell(trial, state=TrialState.FAIL)
+    return "fail" if outcome.kind == "error" else outcome.kind
+
+
 def evaluate_trial(study: optuna.Study, trial: optuna.Trial, objective: Callable) -> str:
     """Run ``objective`` on ``trial.params`` and tell the study one of the three outcomes.
 
@@ -77,40 +140,11 @@ def evaluate_trial(study: optuna.Study, trial: optuna.Trial, objective: Callable
     once (with ``attempt=1`` when the objective accepts it). Any other exception marks the
     trial FAIL and propagates: it is a bug, not an outcome.
     """
-    params = dict(trial.params)
-    with_attempt = _accepts_attempt(objective)
-    reason = None
-    for attempt in (0, 1):
-        try:
-            out = objective(params, attempt=attempt) if with_attempt else objective(params)
-        except Infeasible as exc:
-            trial.set_constraint("violation", exc.violation)
-            trial.set_user_attr("infeasible_reason", exc.reason)
-            trial.set_user_attr("attempts", attempt + 1)
-            study.tell(trial, exc.value)
-            return "infeasible"
-        except SolveFailed as exc:
-            reason = exc.reason
-            continue
-        except BaseException as exc:
-            trial.set_user_attr("fail_reason", f"{type(exc).__name__}: {exc}")
-            study.tell(trial, state=TrialState.FAIL)
-            raise
-        value, grad = _split(out, list(params))
-        if not math.isfinite(value):
-            trial.set_user_attr("fail_reason", f"objective returned a non-finite value {value}")
-            study.tell(trial, state=TrialState.FAIL)
-            return "fail"
-        if grad is not None:
-            trial.set_user_attr("gradient", grad)
-        trial.set_constraint("violation", 0.0)
-        trial.set_user_attr("attempts", attempt + 1)
-        study.tell(trial, value)
-        return "complete"
-    trial.set_user_attr("fail_reason", str(reason))
-    trial.set_user_attr("attempts", 2)
-    study.tell(trial, state=TrialState.FAIL)
-    return "fail"
+    outcome = run_objective(objective, trial.params)
+    kind = record_outcome(study, trial, outcome)
+    if outcome.error is not None:
+        raise outcome.error
+    return kind
 
 
 def _worker(study: optuna.Study, objective, distributions, n_trials: int, lock) -> None:

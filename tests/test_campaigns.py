@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -17,7 +15,7 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
-from campaigns.campaign import export_campaign, run_campaign, train_surrogates
+from campaigns.campaign import export_campaign, train_surrogates
 from campaigns.errors import CampaignError
 from campaigns.folder import CampaignFolder
 from campaigns.spec import load_spec, preset_specs
@@ -216,58 +214,6 @@ def test_report_and_export(synthetic):
     df = pd.read_csv(csv)
     assert len(df) == 40 and "dlap_time/dgear_ratio" in df.columns
     assert (page.parent / "convergence.png").is_file()
-
-
-def _trials(root, name):
-    folder = CampaignFolder.open(root)
-    return optuna.load_study(study_name=name, storage=folder.storage()).get_trials()
-
-
-def test_sigkill_mid_solve_then_resume_loses_and_repeats_nothing(tmp_path):
-    """Real 14-DOF solves: kill the only worker with SIGKILL during a solve, resume, check."""
-    spec_path = write(tmp_path, spec_text(name="k", solves=3))
-    spec = load_spec(spec_path)
-    root = tmp_path / "k"
-    CampaignFolder.create_or_open(spec, root)
-    proc = subprocess.Popen([sys.executable, "-m", "campaigns.worker", str(root)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    victim = None
-    deadline = time.time() + 600
-    try:
-        while time.time() < deadline:
-            trials = _trials(root, "k")
-            done = [t for t in trials if t.state == TrialState.COMPLETE]
-            running = [t for t in trials if t.state == TrialState.RUNNING
-                       and t.user_attrs.get("chicane:worker", "").endswith(f":{proc.pid}")]
-            if done and running:
-                victim = running[0]
-                break
-            time.sleep(0.5)
-        assert victim is not None, "no solve completed and another started in time"
-        time.sleep(2.0)  # well inside the next solve (they take several seconds)
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait(timeout=60)
-    before = {t.number: (t.params, t.value) for t in _trials(root, "k")
-              if t.state == TrialState.COMPLETE}
-    assert before and victim.number not in before
-    run_campaign(spec_path, root=root, workers=1, progress=False, refine=False)
-    after = _trials(root, "k")
-    for n, (params, value) in before.items():  # nothing completed is lost
-        assert after[n].state == TrialState.COMPLETE and after[n].value == value
-        assert after[n].params == params
-    killed = after[victim.number]
-    assert killed.state == TrialState.FAIL and killed.user_attrs["reaped"] is True
-    redo = [t for t in after if t.user_attrs.get("retry_of") == victim.number]
-    assert len(redo) == 1 and redo[0].state == TrialState.COMPLETE  # the interrupted one redone
-    assert redo[0].params == victim.params
-    complete = [t for t in after if t.state == TrialState.COMPLETE]
-    keys = [tuple(sorted(t.params.items())) for t in complete]
-    assert len(keys) == len(set(keys))  # nothing repeated
-    assert len(complete) == 3  # the budget, exactly
-    folder = CampaignFolder.open(root)
-    for t in complete:  # every completed solve persisted, checksums intact
-        folder.load_solve(folder.root / Path(t.user_attrs["artifact"]).with_suffix(""))
 
 
 def test_grid_presets_queue_their_points_in_order(tmp_path):

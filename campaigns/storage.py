@@ -1,0 +1,213 @@
+"""Study storage: URLs, connection pools, creating the schema once, riding out outages.
+
+Three kinds of storage, chosen by the URL:
+
+* empty, ``journal:PATH`` or ``*.journal``: Optuna's journal file (file-locked appends). One
+  machine, or several sharing a file system whose locks work; solve artifacts in the campaign
+  folder.
+* ``sqlite:///PATH``: one machine; artifacts in the folder.
+* ``postgresql://user@host:port/db`` (or ``postgres://``, ``postgresql+psycopg://``): several
+  machines. Optuna's RDBStorage through psycopg 3; solve artifacts are stored *in the
+  database* (table ``chicane_artifact``) so that every worker and the report read them without
+  a shared file system. Passwords belong in ``~/.pgpass`` or ``PGPASSWORD``, not in the URL
+  (the URL is written to the campaign folder).
+
+Schema: created once, by the process that creates the campaign (``chicane campaign create`` or
+``run``), under a PostgreSQL advisory lock; workers open the storage with
+``skip_table_creation`` and get a one-line error when no campaign was created there.
+
+Connection pools: a worker process holds at most three connections (its main thread, its lease
+thread and one overflow), so a server needs ``max_connections`` >= 3 x workers + a few for
+``status``/``report``; PostgreSQL's default of 100 serves 30 workers.
+
+Outages: :func:`retrying` repeats a storage operation after a connection error with
+exponential backoff (0.5 s doubling to 30 s, with jitter) for at most ``budget_s`` seconds, then
+raises :class:`StorageUnavailable` naming the URL, what was being done and for how long.
+"""
+
+from __future__ import annotations
+
+import logging
+import random
+import time
+from pathlib import Path
+from urllib.parse import urlsplit, urlunsplit
+
+from .errors import CampaignError
+
+__all__ = ["open_storage", "retrying", "StorageUnavailable", "is_transient", "is_postgres",
+           "is_rdb", "sqlalchemy_url", "redact", "engine_of", "OUTAGE_BUDGET_S"]
+
+log = logging.getLogger("chicane.storage")
+OUTAGE_BUDGET_S = 600.0
+_LOCK_KEY = 0x63686963  # "chic": the advisory lock serialising schema creation
+POOL = {"pool_size": 2, "max_overflow": 1, "pool_timeout": 30, "pool_recycle": 1800,
+        "pool_pre_ping": True}
+
+
+class StorageUnavailable(CampaignError):  # noqa: N818 - reads as the condition it names
+    """The storage stayed unreachable for longer than the outage budget."""
+
+
+def is_journal(url: str) -> bool:
+    return not url or url.startswith("journal:") or url.endswith(".journal")
+
+
+def is_postgres(url: str) -> bool:
+    return url.split(":", 1)[0].split("+", 1)[0] in ("postgresql", "postgres")
+
+
+def is_rdb(url: str) -> bool:
+    return not is_journal(url)
+
+
+def sqlalchemy_url(url: str) -> str:
+    """``postgresql://`` and ``postgres://`` -> ``postgresql+psycopg://`` (psycopg 3, the
+    driver installed with chicane); other URLs unchanged."""
+    scheme, sep, rest = url.partition("://")
+    if sep and scheme in ("postgresql", "postgres"):
+        return "postgresql+psycopg://" + rest
+    return url
+
+
+def redact(url: str) -> str:
+    """The URL without its password, for messages and logs."""
+    try:
+        parts = urlsplit(url)
+    except ValueError:
+        return url
+    if parts.password is None:
+        return url
+    netloc = parts.netloc.replace(f":{parts.password}@", ":***@")
+    return urlunsplit(parts._replace(netloc=netloc))
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def is_transient(exc: BaseException) -> bool:
+    """A lost or refused connection (worth retrying), not a bad query or bad data."""
+    import sqlalchemy.exc as sa_exc
+
+    seen = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if isinstance(e, (sa_exc.OperationalError, sa_exc.InterfaceError,
+                          sa_exc.DisconnectionError, sa_exc.TimeoutError)):
+            return True
+        if isinstance(e, sa_exc.DBAPIError) and e.connection_invalidated:
+            return True
+        mod = type(e).__module__ or ""
+        if mod.startswith("psycopg") and type(e).__name__ in ("OperationalError",
+                                                               "InterfaceError"):
+            return True
+        if isinstance(e, (ConnectionError, TimeoutError)):
+            return True
+        e = e.__cause__ or e.__context__
+    return False
+
+
+def retrying(fn, *, what: str, url: str = "", budget_s: float = OUTAGE_BUDGET_S,
+             first_delay_s: float = 0.5, max_delay_s: float = 30.0, on_retry=None):
+    """``fn()``, repeated after transient storage errors with exponential backoff until it
+    succeeds or ``budget_s`` seconds have passed (then :class:`StorageUnavailable`)."""
+    t0 = time.monotonic()
+    delay = first_delay_s
+    attempt = 0
+    while True:
+        try:
+            return fn()
+        except Exception as exc:  # noqa: BLE001 - classified below
+            if not is_transient(exc):
+                raise
+            waited = time.monotonic() - t0
+            if waited >= budget_s:
+                raise StorageUnavailable(
+                    f"storage {redact(url)!r} unreachable for {waited:.0f} s while {what} "
+                    f"(limit {budget_s:.0f} s): {_first_line(exc)}") from None
+            attempt += 1
+            if attempt == 1 or attempt % 5 == 0:
+                log.warning("storage unreachable while %s (%s); retrying for up to %.0f s",
+                            what, _first_line(exc), budget_s - waited)
+            if on_retry is not None:
+                on_retry(exc)
+            time.sleep(min(delay * (0.75 + 0.5 * random.random()), budget_s - waited + 0.1))
+            delay = min(2 * delay, max_delay_s)
+
+
+def engine_of(storage):
+    """The SQLAlchemy engine of an RDB storage (None for a journal)."""
+    inner = getattr(storage, "_backend", None) or storage
+    return getattr(storage, "engine", None) or getattr(inner, "engine", None)
+
+
+def _create_chicane_tables(engine) -> None:
+    """Our own tables; on PostgreSQL the caller holds the schema advisory lock."""
+    from .artifacts import create_table
+
+    with engine.begin() as conn:
+        create_table(conn)
+
+
+def open_storage(url: str, folder: Path | None = None, *, create: bool = False):
+    """An Optuna storage for ``url`` (see the module docstring). ``create``: make the schema
+    if it is missing (once, serialised); otherwise a storage without a campaign schema is an
+    error. An unreachable storage is a one-line :class:`CampaignError`."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    try:
+        if not url:
+            if folder is None:
+                raise CampaignError("no storage URL and no campaign folder to put one in")
+            return JournalStorage(JournalFileBackend(str(Path(folder) / "study.journal")))
+        if is_journal(url):
+            path = Path(url.removeprefix("journal:").removeprefix("//"))
+            if not path.parent.is_dir():
+                raise CampaignError(f"storage {url!r}: folder {str(path.parent)!r} does not exist")
+            return JournalStorage(JournalFileBackend(str(path)))
+        sa_url = sqlalchemy_url(url)
+        kwargs: dict = {"pool_pre_ping": True}
+        if is_postgres(url):
+            kwargs = dict(POOL, connect_args={"connect_timeout": 10,
+                                              "application_name": "chicane"})
+        if not create:
+            storage = optuna.storages.RDBStorage(sa_url, engine_kwargs=kwargs,
+                                                 skip_table_creation=True,
+                                                 skip_compatibility_check=True)
+            import sqlalchemy as sa
+
+            if not sa.inspect(storage.engine).has_table("studies"):
+                raise CampaignError(
+                    f"storage {redact(url)!r} holds no campaign (no study tables); create it "
+                    "once with `chicane campaign create SPEC --storage URL`")
+            return storage
+        if is_postgres(url):
+            import sqlalchemy as sa
+
+            engine = sa.create_engine(sa_url, **kwargs)
+            try:
+                with engine.connect() as conn:  # one creator at a time, the rest wait
+                    conn.execute(sa.text("SELECT pg_advisory_lock(:k)"), {"k": _LOCK_KEY})
+                    try:
+                        storage = optuna.storages.RDBStorage(sa_url, engine_kwargs=kwargs)
+                        _create_chicane_tables(storage.engine)
+                    finally:
+                        conn.execute(sa.text("SELECT pg_advisory_unlock(:k)"),
+                                     {"k": _LOCK_KEY})
+                        conn.commit()
+            finally:
+                engine.dispose()
+            return storage
+        storage = optuna.storages.RDBStorage(sa_url, engine_kwargs=kwargs)
+        _create_chicane_tables(storage.engine)
+        return storage
+    except CampaignError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any driver error: the storage is unreachable
+        raise CampaignError(f"storage {redact(url)!r} cannot be reached: "
+                            f"{_first_line(exc)}") from None

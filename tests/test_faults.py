@@ -1,0 +1,410 @@
+"""Scale-out and faults, each with real worker processes, real 14-DOF solves (chicane-short,
+20 m: about 1-10 s each) and a real storage: the journal file and PostgreSQL.
+
+Marked ``faults`` (minutes in all): ``make test-faults``, a CI step of its own. PostgreSQL
+comes from the ``pg_server`` fixture (tests/conftest.py).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+from campaigns.campaign import run_campaign
+from campaigns.folder import CampaignFolder
+from campaigns.spec import load_spec
+from campaigns.table import training_frame, trials_frame
+from campaigns.worker import LEASE, WORKER, budget_used
+
+pytestmark = pytest.mark.faults
+
+SPEC = """
+name = "{name}"
+workers = 1
+
+[vehicle]
+preset = "yu2018-f3-electric"
+fixed = {{ mounting = "on-board" }}
+
+[track]
+name = "chicane-short"
+
+[design]
+gear_ratio = [6.0, 10.0]
+cpsr = [2.0, 5.0]
+
+[budget]
+solves = {solves}
+
+[evaluator]
+spacing = 20.0
+time_limit_s = {time_limit}
+lease_s = {lease}
+warm_start = {warm}
+
+[sampler]
+name = "random"
+seed = {seed}
+
+[refine]
+top = 0
+
+[storage]
+outage_s = {outage}
+"""
+
+
+def make_campaign(tmp_path, url="", *, name="f", solves=3, lease=6, time_limit=120, outage=120,
+                  seed=1, root=None, warm=True):
+    """A small campaign; ``warm=False``: every solve cold (about 7 s, long enough to be killed
+    in the middle of one)."""
+    path = tmp_path / f"{name}.toml"
+    path.write_text(SPEC.format(name=name, solves=solves, lease=lease, time_limit=time_limit,
+                                outage=outage, seed=seed, warm=str(warm).lower()))
+    root = root or tmp_path / name
+    CampaignFolder.create_or_open(load_spec(path), root, url)
+    return path, root
+
+
+def start_worker(root, url="", **env):
+    cmd = [sys.executable, "-m", "campaigns.worker", str(root)] + ([url] if url else [])
+    return subprocess.Popen(cmd, env=dict(os.environ, **env), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+
+
+_STORAGES: dict = {}
+
+
+def study_of(root, url=""):
+    folder = CampaignFolder.open(root)
+    key = (str(root), url)
+    if key not in _STORAGES:
+        _STORAGES[key] = folder.storage(url or None)
+    return optuna.load_study(study_name=folder.spec.name, storage=_STORAGES[key])
+
+
+def wait_for(cond, timeout_s, what):
+    t0 = time.time()
+    while time.time() - t0 < timeout_s:
+        out = cond()
+        if out:
+            return out
+        time.sleep(0.3)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def completed(study):
+    return {t.number: t for t in study.get_trials(deepcopy=False)
+            if t.state == TrialState.COMPLETE}
+
+
+def check_campaign(root, url, budget):
+    """The invariants every campaign must end with: the budget of completed solves exactly,
+    no design twice, every result stored and matching its checksums."""
+    study = study_of(root, url)
+    corrupt = study.user_attrs.get("chicane:corrupt", {})
+    done = [t for t in completed(study).values() if str(t.number) not in corrupt]
+    assert len(done) == budget, [(t.number, t.state) for t in study.trials]
+    keys = [tuple(sorted(t.params.items())) for t in done]
+    assert len(keys) == len(set(keys)), "a design was solved twice"
+    folder = CampaignFolder.open(root)
+    if url:
+        folder.storage(url)
+    for t in done:
+        folder.verify_solve(folder.root / Path(t.user_attrs["artifact"]).with_suffix(""),
+                            t.user_attrs["artifact_sha256"])
+    assert budget_used(study) == budget
+    return study
+
+
+@pytest.fixture(params=["journal", "postgresql"])
+def storage_url(request):
+    return "" if request.param == "journal" else request.getfixturevalue("pg_url")
+
+
+def _running_of(study, host):
+    return [t for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+            if t.user_attrs.get(WORKER, "").startswith(host + ":")]
+
+
+def test_worker_killed_mid_solve_is_reaped_when_its_lease_expires(tmp_path, storage_url):
+    """SIGKILL one worker (supervisor and solver) during a solve on 'machine-a'; a worker on
+    'machine-b' cannot see its processes, so only the expired lease tells it the trial is dead."""
+    _, root = make_campaign(tmp_path, storage_url, solves=3, lease=6, warm=False)
+    a = start_worker(root, storage_url, CHICANE_HOST="machine-a")
+    try:
+        victim = wait_for(lambda: completed(study_of(root, storage_url)) and _running_of(
+            study_of(root, storage_url), "machine-a"), 600, "a solve to finish and another "
+            "to start")[0]
+        time.sleep(1.5)
+        os.kill(a.pid, signal.SIGKILL)
+    finally:
+        a.wait(timeout=60)
+    child = int(victim.user_attrs[WORKER].rpartition(":")[2])
+    wait_for(lambda: not os.path.exists(f"/proc/{child}"), 10, "the solver process to die")
+    killed_at = time.time()
+    study = study_of(root, storage_url)
+    before = {n: (t.params, t.value) for n, t in completed(study).items()}
+    assert victim.number not in before
+    b = start_worker(root, storage_url, CHICANE_HOST="machine-b")
+    _, err = b.communicate(timeout=600)
+    assert b.returncode == 0, err
+    study = check_campaign(root, storage_url, 3)
+    after = study.trials
+    for n, (params, value) in before.items():  # nothing completed is lost or changed
+        assert after[n].state == TrialState.COMPLETE
+        assert (after[n].params, after[n].value) == (params, value)
+    killed = after[victim.number]
+    assert killed.state == TrialState.FAIL and killed.user_attrs["reaped"] is True
+    assert "lease" in killed.user_attrs["fail_reason"]
+    lease_end = killed.user_attrs[LEASE]
+    assert killed.datetime_complete.timestamp() >= lease_end  # not reaped before expiry
+    assert killed.datetime_complete.timestamp() >= killed_at
+    redo = [t for t in after if t.user_attrs.get("retry_of") == victim.number]
+    assert len(redo) == 1 and redo[0].state == TrialState.COMPLETE
+    assert redo[0].params == victim.params
+
+
+def test_killed_worker_on_this_host_is_reaped_at_once_on_resume(tmp_path):
+    """Same host: the reaper sees that neither process is alive and does not wait."""
+    spec_path, root = make_campaign(tmp_path, solves=3, lease=600, warm=False)
+    a = start_worker(root)
+    try:
+        victim = wait_for(lambda: completed(study_of(root)) and [
+            t for t in study_of(root).get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+            if t.user_attrs.get("chicane:supervisor") == a.pid], 600, "a second solve")[0]
+        time.sleep(1.5)
+        os.kill(a.pid, signal.SIGKILL)
+    finally:
+        a.wait(timeout=60)
+    t0 = time.time()
+    run_campaign(spec_path, root=root, workers=1, progress=False, refine=False)
+    study = check_campaign(root, "", 3)
+    killed = study.trials[victim.number]
+    assert killed.state == TrialState.FAIL and "died during the solve" in killed.user_attrs[
+        "fail_reason"]
+    assert killed.datetime_complete.timestamp() - t0 < 120  # long before the 600 s lease
+
+
+def test_four_workers_on_postgresql(tmp_path, pg_url):
+    """Four workers on one PostgreSQL campaign: completed trials = solves performed, no two
+    running trials share a design, the same best design read from any process."""
+    spec_path, root = make_campaign(tmp_path, pg_url, name="four", solves=16, lease=30)
+    proc = subprocess.Popen([sys.executable, "-m", "campaigns.cli", "campaign", "run",
+                             str(spec_path), "--dir", str(root), "--workers", "4", "--storage",
+                             pg_url, "--no-refine"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    samples = 0
+    max_running = 0
+    while proc.poll() is None:
+        running = study_of(root, pg_url).get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+        keys = [tuple(sorted(t.params.items())) for t in running]
+        assert len(keys) == len(set(keys)), "two running trials share a design"
+        samples += 1
+        max_running = max(max_running, len(running))
+        time.sleep(0.5)
+    assert proc.returncode == 0, proc.stderr.read()
+    assert max_running >= 3 and samples > 10  # the workers did run side by side
+    study = check_campaign(root, pg_url, 16)
+    ledgers = list((root / "logs").glob("ledger-*.jsonl"))
+    lines = [json.loads(x) for p in ledgers for x in p.read_text().splitlines()]
+    assert len({p.name.rsplit("-", 1)[1] for p in ledgers}) >= 4  # four solver processes
+    assert sum(x["outcome"] == "complete" for x in lines) == len(completed(study)) == 16
+    assert len({x["trial"] for x in lines}) == len(lines)  # each trial solved once
+    code = ("import json, optuna, sys; from campaigns.storage import open_storage; "
+            "s = optuna.load_study(study_name='four', storage=open_storage(sys.argv[1])); "
+            "b = s.best_trial; print(json.dumps([b.number, b.value, b.params]))")
+    readers = [subprocess.Popen([sys.executable, "-c", code, pg_url], stdout=subprocess.PIPE,
+                                text=True) for _ in range(4)]
+    seen = {r.communicate(timeout=120)[0].strip() for r in readers}
+    best = study.best_trial
+    assert seen == {json.dumps([best.number, best.value, best.params])}
+
+
+def test_database_restart_while_workers_run(tmp_path, pg_server, pg_url):
+    spec_path, root = make_campaign(tmp_path, pg_url, name="restart", solves=8, lease=30,
+                                    outage=180)
+    proc = subprocess.Popen([sys.executable, "-m", "campaigns.cli", "campaign", "run",
+                             str(spec_path), "--dir", str(root), "--workers", "2", "--storage",
+                             pg_url, "--no-refine"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: len(completed(study_of(root, pg_url))) >= 2, 600, "two solves")
+        before = {n: (t.params, t.value) for n, t in completed(study_of(root, pg_url)).items()}
+        pg_server.restart(down_s=8.0)
+        _, err = proc.communicate(timeout=900)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    study = check_campaign(root, pg_url, 8)
+    for n, (params, value) in before.items():
+        assert (study.trials[n].params, study.trials[n].value) == (params, value)
+    logs = "".join(p.read_text() for p in (root / "logs").glob("worker-*.log"))
+    assert "storage unreachable" in logs  # the workers did meet the outage
+
+
+def test_database_down_too_long_stops_the_worker_cleanly(tmp_path, pg_server, pg_url):
+    _, root = make_campaign(tmp_path, pg_url, name="down", solves=6, lease=30, outage=6)
+    w = start_worker(root, pg_url)
+    try:
+        wait_for(lambda: len(completed(study_of(root, pg_url))) >= 1, 600, "a solve")
+        before = {n: (t.params, t.value) for n, t in completed(study_of(root, pg_url)).items()}
+        pg_server.stop()
+        t0 = time.time()
+        _, err = w.communicate(timeout=300)
+        took = time.time() - t0
+    finally:
+        if w.poll() is None:
+            w.kill()
+        pg_server.start()
+    assert w.returncode == 3, err
+    assert "unreachable for" in err and "limit 6 s" in err and "\n" not in err.strip()
+    assert took < 120  # the running solve (seconds) + the 6 s outage budget, not forever
+    study = study_of(root, pg_url)
+    for n, (params, value) in before.items():  # nothing completed is lost
+        assert (study.trials[n].params, study.trials[n].value) == (params, value)
+
+
+def test_solver_process_abort_fails_the_trial_and_the_campaign_goes_on(tmp_path):
+    _, root = make_campaign(tmp_path, solves=3)
+    w = start_worker(root, CHICANE_FAULT="abort@2")
+    _, err = w.communicate(timeout=600)
+    assert w.returncode == 0, err
+    study = check_campaign(root, "", 3)
+    failed = [t for t in study.trials if t.state == TrialState.FAIL]
+    assert len(failed) == 1
+    assert "SIGABRT" in failed[0].user_attrs["fail_reason"]
+    redo = [t for t in study.trials if t.user_attrs.get("retry_of") == failed[0].number]
+    assert len(redo) == 1 and redo[0].state == TrialState.COMPLETE
+
+
+def test_a_hung_solve_is_killed_at_its_time_limit_and_the_campaign_goes_on(tmp_path):
+    _, root = make_campaign(tmp_path, solves=3, time_limit=20)
+    w = start_worker(root, CHICANE_FAULT="hang@2")
+    _, err = w.communicate(timeout=600)
+    assert w.returncode == 0, err
+    study = study_of(root)
+    failed = [t for t in study.trials if t.state == TrialState.FAIL]
+    assert len(failed) == 1
+    reason = failed[0].user_attrs["fail_reason"]
+    assert "exceeded its time limit" in reason and "limit 20 s" in reason
+    assert failed[0].user_attrs["requeued"] is False  # a design that hangs is not retried
+    assert len(completed(study)) == 2 and budget_used(study) == 3
+
+
+def test_ipopt_wall_time_limit_is_a_failed_trial_with_the_reason(tmp_path):
+    _, root = make_campaign(tmp_path, solves=2, time_limit=0.3)
+    w = start_worker(root)
+    _, err = w.communicate(timeout=600)
+    assert w.returncode == 0, err
+    study = study_of(root)
+    assert [t.state for t in study.trials] == [TrialState.FAIL] * 2
+    for t in study.trials:
+        assert "Maximum_WallTime_Exceeded" in t.user_attrs["fail_reason"]
+        assert t.user_attrs["attempts"] == 2
+
+
+def _tree(root: Path) -> dict:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=6m", "tmpfs", str(mnt)],
+                        capture_output=True).returncode == 0
+    if not ok:
+        pytest.skip("cannot mount a small tmpfs here (needs root and CAP_SYS_ADMIN)")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_full_disk_and_read_only_folder(tmp_path, small_disk):
+    spec_path, root = make_campaign(tmp_path, solves=1, root=small_disk / "c")
+    w = start_worker(root)
+    _, err = w.communicate(timeout=600)
+    assert w.returncode == 0, err
+    first = completed(study_of(root))
+    assert len(first) == 1
+    # read-only folder: a one-line error at start; nothing changes
+    before = _tree(root)
+    subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
+    try:
+        w = start_worker(root)
+        _, err = w.communicate(timeout=120)
+    finally:
+        subprocess.run(["mount", "-o", "remount,rw", str(small_disk)], check=True)
+    assert w.returncode == 2 and "read-only" in err, err
+    assert len(err.strip().splitlines()) == 1
+    assert _tree(root) == before
+    # full disk: the solve runs, its result cannot be stored: a clear error, nothing corrupted
+    folder = CampaignFolder.open(root)
+    folder.set_budget(study_of(root), solves=3)
+    filler = small_disk / "filler"
+    with open(filler, "wb") as fh:  # fill what is left but a few kB (the probe, the journal)
+        free = os.statvfs(small_disk).f_bavail * os.statvfs(small_disk).f_frsize
+        fh.write(b"\0" * max(free - 24 * 1024, 0))
+    w = start_worker(root)
+    _, err = w.communicate(timeout=600)
+    assert w.returncode == 2 and "the disk is full" in err, err
+    filler.unlink()
+    study = study_of(root)
+    for n, t in first.items():  # the completed trial and its stored solve are intact
+        assert study.trials[n].state == TrialState.COMPLETE and study.trials[n].value == t.value
+    assert not list((root / "solves").glob("*.tmp"))  # no partial files left
+    w = start_worker(root)  # space again: the campaign finishes
+    _, err = w.communicate(timeout=600)
+    assert w.returncode == 0, err
+    check_campaign(root, "", 3)
+
+
+def test_corrupted_result_is_detected_reported_and_solved_again(tmp_path, storage_url):
+    spec_path, root = make_campaign(tmp_path, storage_url, solves=3)
+    run_campaign(spec_path, root=root, storage_url=storage_url or None, progress=False,
+                 refine=False)
+    study = check_campaign(root, storage_url, 3)
+    victim = study.trials[1]
+    pq = root / "solves" / "trial-000001.parquet"
+    if storage_url:  # damage the database's copy; the local cache then does not help
+        import sqlalchemy as sa
+
+        from campaigns.storage import sqlalchemy_url
+
+        eng = sa.create_engine(sqlalchemy_url(storage_url))
+        with eng.begin() as conn:
+            conn.execute(sa.text("UPDATE chicane_artifact SET data = substring(data from 1 "
+                                 "for 1000) WHERE name = 'trial-000001.parquet'"))
+        eng.dispose()
+        pq.unlink()
+    else:
+        data = bytearray(pq.read_bytes())
+        data[len(data) // 2] ^= 0xFF
+        pq.write_bytes(bytes(data))
+    cmd = [sys.executable, "-m", "campaigns.cli", "campaign", "verify", str(root)] + (
+        ["--storage", storage_url] if storage_url else [])
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1, out.stderr
+    assert "trial 1: CORRUPT" in out.stdout and "checksum" in out.stdout
+    run_campaign(spec_path, root=root, storage_url=storage_url or None, progress=False,
+                 refine=False)
+    study = check_campaign(root, storage_url, 3)
+    redo = [t for t in study.trials if t.user_attrs.get("resolve_of") == 1]
+    assert len(redo) == 1 and redo[0].state == TrialState.COMPLETE
+    assert redo[0].params == victim.params
+    frame = trials_frame(study, load_spec(spec_path))
+    assert frame.set_index("trial").loc[1, "outcome"] == "corrupt"
+    assert 1 not in set(training_frame(frame, load_spec(spec_path))["trial"])
