@@ -17,6 +17,7 @@ from optuna.trial import TrialState
 from .errors import CampaignError
 from .folder import CampaignFolder
 from .spec import CampaignSpec, load_spec
+from .storage import is_transient, retrying
 from .table import TARGET, surrogate_box, training_frame, trials_frame
 from .worker import budget_used
 
@@ -88,7 +89,13 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
         while any(p.poll() is None for p in procs):
             time.sleep(2.0)
             if bar is not None:
-                s = _summary(study)
+                try:
+                    s = _summary(study)
+                except Exception as exc:  # noqa: BLE001 - an outage: the workers ride it out
+                    if not is_transient(exc):
+                        raise
+                    bar.set_postfix_str("storage unreachable; workers retrying", refresh=True)
+                    continue
                 bar.n = s["done"] + s["failed"]
                 left = ""
                 if solves and s["median_solve_s"] == s["median_solve_s"]:
@@ -119,7 +126,8 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
         tail = errors[0].splitlines()[-1] if errors[0] else "no output"
         raise CampaignError(f"a worker of {spec.name!r} stopped with an error: {tail} "
                             f"(logs in {folder.root / 'logs'})")
-    s = _summary(study)
+    s = retrying(lambda: _summary(study), what="reading the results", url=folder.storage_url,
+                 budget_s=spec.outage_s)
     print(f"{spec.name}: {s['done']} solves ({s['feasible']} feasible, {s['failed']} failed) "
           f"in {(time.time() - t0) / 60:.1f} min; best lap {s['best']:.3f} s", flush=True)
     if not interrupted and refine:

@@ -225,6 +225,13 @@ class CampaignFolder:
         self._storage = open_storage(url, self.root)
         return self._storage
 
+    def retry(self, fn, what: str):
+        """``fn()`` through storage outages for up to the spec's ``outage_s`` (a worker
+        replaces this to tell its supervisor it is waiting, not hung)."""
+        from .storage import retrying
+
+        return retrying(fn, what=what, url=self.storage_url, budget_s=self.spec.outage_s)
+
     @property
     def store(self):
         """Where this campaign's solve artifacts live (folder or database)."""
@@ -301,10 +308,7 @@ class CampaignFolder:
         except OSError as exc:
             raise _write_error(stem.parent / names[0], exc) from None
         if self.store.kind == "database":
-            from .storage import retrying
-
-            retrying(lambda: self.store.put_many(items), what=f"storing solve {stem.name}",
-                     url=self.storage_url)
+            self.retry(lambda: self.store.put_many(items), f"storing solve {stem.name}")
         self.last_sha256 = sha256_bytes(js)
         return stem.parent / names[2]
 

@@ -83,6 +83,16 @@ def redact(url: str) -> str:
 
 
 def _first_line(exc: BaseException) -> str:
+    """The first line of the innermost cause: the driver's own words ("connection refused"),
+    not a wrapper's ("An exception is raised during the commit")."""
+    seen = set()
+    while id(exc) not in seen:
+        seen.add(id(exc))
+        inner = getattr(exc, "orig", None) or exc.__cause__ or (
+            None if exc.__suppress_context__ else exc.__context__)
+        if inner is None:
+            break
+        exc = inner
     text = str(exc).strip()
     return text.splitlines()[0] if text else type(exc).__name__
 

@@ -274,6 +274,7 @@ class _Solver:
 
         def lost(_exc):
             self.connected_since = None
+            self.control.send("WAIT")  # waiting for the storage, not hung in a solve
 
         out = retrying(fn, what=what, url=self.url, budget_s=self.outage_s, on_retry=lost)
         if self.connected_since is None:
@@ -291,6 +292,7 @@ class _Solver:
         torch.set_num_threads(1)
         folder, spec = self.folder, self.spec
         folder.check_writable()
+        folder.retry = self.retry
         storage = self.retry(lambda: folder.storage(), "opening the storage")
         sampler = _TimedSampler(make_campaign_sampler(spec))
         study = self.retry(lambda: optuna.load_study(study_name=spec.name, storage=storage,
@@ -360,8 +362,16 @@ class _Solver:
                                     on_attempt=lambda a, n=trial.number: self.control.send(
                                         "SOLVE", n, a))
             outcome.attrs.update(_attrs)
+            if isinstance(outcome.error, CampaignError):
+                # the solve ran but its result could not be stored (full disk, read-only
+                # folder): not the design's fault, so it is solved again once there is room
+                outcome.attrs["requeued"] = "retry_of" not in trial.user_attrs
             t_rec = time.perf_counter()
             told = self._record(study, trial, outcome)
+            if outcome.attrs.get("requeued"):
+                self.retry(lambda t=trial: study.enqueue_trial(
+                    dict(t.params), user_attrs={"retry_of": t.number}, skip_if_exists=False),
+                    f"re-queueing trial {trial.number}")
             timing["record_s"] = time.perf_counter() - t_rec
             self.control.send("TOLD", trial.number)
             if outcome.error is not None:
@@ -505,6 +515,8 @@ class _Supervisor:
                                         "attempt": 0, "since": time.monotonic()}
                     elif words[0] == "SOLVE" and self.current:
                         self.current.update(attempt=int(words[2]), since=time.monotonic())
+                    elif words[0] == "WAIT" and self.current:
+                        self.current["since"] = time.monotonic()  # the clock restarts
                     elif words[0] == "TOLD":
                         self.current = None
                         self.told += 1

@@ -366,6 +366,9 @@ def test_full_disk_and_read_only_folder(tmp_path, small_disk):
     for n, t in first.items():  # the completed trial and its stored solve are intact
         assert study.trials[n].state == TrialState.COMPLETE and study.trials[n].value == t.value
     assert not list((root / "solves").glob("*.tmp"))  # no partial files left
+    hit = [t for t in study.trials if t.state == TrialState.FAIL]
+    assert len(hit) == 1 and "the disk is full" in hit[0].user_attrs["fail_reason"]
+    assert hit[0].user_attrs["requeued"] is True  # not the design's fault: solved again
     w = start_worker(root)  # space again: the campaign finishes
     _, err = w.communicate(timeout=600)
     assert w.returncode == 0, err
