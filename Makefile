@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 TORCH_PIN := torch==2.13.0
 
-.PHONY: venv demo test test-slow lint bench clean
+.PHONY: venv demo test test-slow test-faults lint bench clean
 
 $(BIN)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -25,6 +25,11 @@ test: venv
 
 test-slow: venv
 	$(BIN)/python -m pytest -q -m slow
+
+# worker processes under faults, PostgreSQL (tests/conftest.py starts a throwaway server when
+# CHICANE_TEST_PG_URL is unset, or skips with the reason)
+test-faults: venv
+	$(BIN)/python -m pytest -q -m faults
 
 lint: venv
 	$(BIN)/ruff check .

@@ -186,16 +186,21 @@ def open_storage(url: str, folder: Path | None = None, *, create: bool = False):
             kwargs = dict(POOL, connect_args={"connect_timeout": 10,
                                               "application_name": "chicane"})
         if not create:
-            storage = optuna.storages.RDBStorage(sa_url, engine_kwargs=kwargs,
-                                                 skip_table_creation=True,
-                                                 skip_compatibility_check=True)
             import sqlalchemy as sa
 
-            if not sa.inspect(storage.engine).has_table("studies"):
+            probe = sa.create_engine(sa_url, poolclass=sa.pool.NullPool,
+                                     **{k: v for k, v in kwargs.items() if k == "connect_args"})
+            try:
+                has_schema = sa.inspect(probe).has_table("version_info")
+            finally:
+                probe.dispose()
+            if not has_schema:
                 raise CampaignError(
                     f"storage {redact(url)!r} holds no campaign (no study tables); create it "
                     "once with `chicane campaign create SPEC --storage URL`")
-            return storage
+            return optuna.storages.RDBStorage(sa_url, engine_kwargs=kwargs,
+                                              skip_table_creation=True,
+                                              skip_compatibility_check=True)
         if is_postgres(url):
             import sqlalchemy as sa
 
