@@ -53,8 +53,9 @@ def create_table(conn) -> None:
 class FolderArtifacts:
     kind = "folder"
 
-    def __init__(self, root: Path):
+    def __init__(self, root: Path, *, fsync: bool = True):
         self.root = Path(root)
+        self.fsync = fsync  # False for a cache of a database (the database is the copy)
 
     def put_many(self, items: list[tuple[str, bytes]]) -> None:
         try:
@@ -63,8 +64,9 @@ class FolderArtifacts:
                 tmp = path.with_name(path.name + ".tmp")
                 with open(tmp, "wb") as fh:
                     fh.write(data)
-                    fh.flush()
-                    os.fsync(fh.fileno())
+                    if self.fsync:
+                        fh.flush()
+                        os.fsync(fh.fileno())
                 tmp.replace(path)
         except BaseException:
             for name, _ in items:  # no partial files; without its JSON a solve does not exist

@@ -140,8 +140,12 @@ class CampaignFolder:
                         "spec_source": spec.path, "spec_base": base}
             (root / IDENTITY).write_text(json.dumps(identity, indent=2))
         except BaseException as exc:
-            if made_root or not any(p for p in root.iterdir() if p.name != "study.journal"):
-                shutil.rmtree(root, ignore_errors=True)  # we created it: leave nothing behind
+            if made_root:  # we created it: leave nothing behind
+                shutil.rmtree(root, ignore_errors=True)
+            else:  # it was empty: empty it again
+                for p in root.iterdir() if root.is_dir() else ():
+                    shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(
+                        missing_ok=True)
             if isinstance(exc, OSError):
                 raise _write_error(root, exc) from None
             raise
@@ -302,7 +306,7 @@ class CampaignFolder:
         meta["pid"] = os.getpid()
         js = json.dumps(meta, indent=2, default=float).encode()
         items = list(zip(names, (pq, npz, js), strict=True))
-        local = FolderArtifacts(stem.parent)
+        local = FolderArtifacts(stem.parent, fsync=self.store.kind == "folder")
         try:
             local.put_many(items)  # the local copy (the store itself, or the store's cache)
         except OSError as exc:

@@ -27,6 +27,7 @@ raises :class:`StorageUnavailable` naming the URL, what was being done and for h
 
 from __future__ import annotations
 
+import json
 import logging
 import random
 import time
@@ -35,8 +36,8 @@ from urllib.parse import urlsplit, urlunsplit
 
 from .errors import CampaignError
 
-__all__ = ["open_storage", "retrying", "StorageUnavailable", "is_transient", "is_postgres",
-           "is_rdb", "sqlalchemy_url", "redact", "engine_of", "OUTAGE_BUDGET_S"]
+__all__ = ["open_storage", "retrying", "set_trial_attrs", "StorageUnavailable", "is_transient",
+           "is_postgres", "is_rdb", "sqlalchemy_url", "redact", "engine_of", "OUTAGE_BUDGET_S"]
 
 log = logging.getLogger("chicane.storage")
 OUTAGE_BUDGET_S = 600.0
@@ -226,3 +227,41 @@ def open_storage(url: str, folder: Path | None = None, *, create: bool = False):
     except Exception as exc:  # noqa: BLE001 - any driver error: the storage is unreachable
         raise CampaignError(f"storage {redact(url)!r} cannot be reached: "
                             f"{_first_line(exc)}") from None
+
+
+def set_trial_attrs(storage, trial_id: int, attrs: dict, system: dict | None = None) -> None:
+    """Set several user (and system) attributes of a running trial. On PostgreSQL: one state
+    check and one multi-row upsert per table in one transaction (a worker writes about ten
+    attributes per trial; one by one they cost ~1.5 ms each through Optuna's ORM). Elsewhere
+    one by one. Raises ``UpdateFinishedTrialError`` when the trial is already finished."""
+    from optuna.storages import RDBStorage
+
+    backend = getattr(storage, "_backend", storage)
+    if isinstance(backend, RDBStorage) and backend.engine.dialect.name == "postgresql":
+        from optuna.exceptions import UpdateFinishedTrialError
+        from optuna.storages._rdb import models
+        from optuna.storages._rdb.storage import _create_scoped_session
+        from sqlalchemy.dialects.postgresql import insert
+
+        with _create_scoped_session(backend.scoped_session) as session:
+            state = session.query(models.TrialModel.state).filter(
+                models.TrialModel.trial_id == trial_id).with_for_update().scalar()
+            if state is None:
+                raise KeyError(f"no trial with id {trial_id}")
+            if state.is_finished():
+                raise UpdateFinishedTrialError(f"trial {trial_id} is already finished")
+            for model, values in ((models.TrialUserAttributeModel, attrs),
+                                  (models.TrialSystemAttributeModel, system or {})):
+                if not values:
+                    continue
+                stmt = insert(model).values([
+                    {"trial_id": trial_id, "key": k, "value_json": json.dumps(v)}
+                    for k, v in values.items()])
+                session.execute(stmt.on_conflict_do_update(
+                    index_elements=[model.trial_id, model.key],
+                    set_={"value_json": stmt.excluded.value_json}))
+        return
+    for key, value in attrs.items():
+        storage.set_trial_user_attr(trial_id, key, value)
+    for key, value in (system or {}).items():
+        storage.set_trial_system_attr(trial_id, key, value)

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import signal
 import socket
@@ -52,6 +53,7 @@ import optuna
 from optuna.trial import TrialState
 
 from .errors import CampaignError
+from .storage import set_trial_attrs
 
 __all__ = ["run_worker", "reap_dead_trials", "budget_used", "make_campaign_sampler",
            "distributions_of", "host_name", "WORKER", "LEASE", "STARTED"]
@@ -300,6 +302,7 @@ class _Solver:
         dists = distributions_of(spec)
         evaluator = LapTimeEvaluator(spec, folder)
         done = 0
+        last_reap = -math.inf
         log.info("solver %s started on %s (storage %s)", self.me, folder.root,
                  folder.store.kind)
         while not self.stop:
@@ -308,9 +311,12 @@ class _Solver:
             t_loop = time.perf_counter()
             judge = (self.connected_since is not None
                      and time.monotonic() - self.connected_since >= spec.lease_s)
-            reaped = self.retry(lambda j=judge: reap_dead_trials(study, spec.lease_s,
-                                                                 judge_leases=j),
-                                "reaping trials of dead workers")
+            reaped = []
+            if time.monotonic() - last_reap >= spec.lease_s / 3:  # leases move no faster
+                reaped = self.retry(lambda j=judge: reap_dead_trials(study, spec.lease_s,
+                                                                     judge_leases=j),
+                                    "reaping trials of dead workers")
+                last_reap = time.monotonic()
             if reaped:
                 log.info("reaped trials %s of dead workers; their designs are re-queued",
                          reaped)
@@ -335,8 +341,7 @@ class _Solver:
                      LEASE: time.time() + spec.lease_s}
 
             def _claim(tr=trial, c=claim):
-                for k, v in c.items():
-                    tr.set_user_attr(k, v)
+                set_trial_attrs(study._storage, tr._trial_id, c)
 
             self.retry(_claim, f"claiming trial {trial.number}")
             self.control.send("ASK", trial.number, trial._trial_id)
@@ -384,11 +389,15 @@ class _Solver:
         return done
 
     def _record(self, study, trial, outcome) -> bool:
-        from explore import record_outcome
-
         def tell():
             try:
-                record_outcome(study, trial, outcome)
+                if outcome.kind in ("complete", "infeasible"):  # = trial.set_constraint
+                    set_trial_attrs(study._storage, trial._trial_id, outcome.attrs, system={
+                        "constraints:violation": float(outcome.violation)})
+                    study.tell(trial, outcome.value)
+                else:
+                    set_trial_attrs(study._storage, trial._trial_id, outcome.attrs)
+                    study.tell(trial, state=TrialState.FAIL)
             except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
                 # the trial finished meanwhile: our own tell that committed before its reply
                 # was lost, or a reaper that judged us dead
