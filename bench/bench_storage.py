@@ -1,6 +1,11 @@
 """Throughput of 1, 2 and 4 workers on one PostgreSQL campaign, and the per-trial overhead of
 storage and sampling against the solve itself.
 
+A worker's path from one solve to the next holds: reaping and the budget count, ask (sampling,
+timed apart, and Optuna's storage calls), claiming the trial, writing the local artifact copy.
+The database upload of the artifacts and the report of the outcome run in a reporting thread
+beside the next solve; they are shown apart, and also added in ("all").
+
 Tiny solves: chicane-short, 20 m mesh, design (gear_ratio, cpsr), warm starts (about 1-2 s a
 solve, the first of each worker cold). Every worker appends a ledger line per trial with the
 time spent reaping and counting the budget, asking (and, inside that, sampling), claiming the
@@ -55,7 +60,10 @@ n_startup = 4
 top = 0
 """
 
-STORAGE_PARTS = ("reap_budget_s", "claim_s", "record_s", "save_s")
+# on the path from one solve to the next (the rest of ask is sampling, timed apart)
+STORAGE_PARTS = ("reap_budget_s", "claim_s", "save_s")
+# beside the next solve, in the reporting thread: the database upload and the report
+BACKGROUND_PARTS = ("upload_s", "record_s")
 
 
 def _server(url: str | None):
@@ -99,8 +107,12 @@ def run_one(server_url: str, workers: int, solves: int, sampler: str, seed: int)
     per = []
     for x in done:
         storage = sum(x[k] for k in STORAGE_PARTS) + (x["ask_s"] - x["sampling_s"])
+        background = sum(x.get(k, 0.0) for k in BACKGROUND_PARTS)
         per.append({"storage_s": storage, "sampling_s": x["sampling_s"], "solve_s": x["solve_s"],
-                    "overhead_pct": 100 * (storage + x["sampling_s"]) / x["solve_s"]})
+                    "background_s": background,
+                    "overhead_pct": 100 * (storage + x["sampling_s"]) / x["solve_s"],
+                    "all_storage_pct": 100 * (storage + background + x["sampling_s"])
+                    / x["solve_s"]})
     med = {k: statistics.median(p[k] for p in per) for k in per[0]}
     return {"workers": workers, "sampler": sampler, "solves": len(done), "wall_s": wall,
             "throughput_per_min": 60 * (len(times) - 1) / span if span == span else None,
@@ -109,7 +121,8 @@ def run_one(server_url: str, workers: int, solves: int, sampler: str, seed: int)
             "median_storage_pct": statistics.median(100 * p["storage_s"] / p["solve_s"]
                                                     for p in per),
             "parts_median_s": {k: statistics.median(x[k] for x in done)
-                               for k in STORAGE_PARTS + ("ask_s", "sampling_s")}}
+                               for k in STORAGE_PARTS + BACKGROUND_PARTS + ("ask_s",
+                                                                            "sampling_s")}}
 
 
 def main(argv=None) -> int:
@@ -137,15 +150,16 @@ def main(argv=None) -> int:
     (out / f"storage_{args.sampler}.json").write_text(json.dumps(rows, indent=2))
     print(f"\nsampler {args.sampler}; medians per completed trial; chicane-short 20 m, "
           f"PostgreSQL on loopback, {socket.gethostname()} (2 cores)\n")
-    print("| workers | solves | throughput [solves/min] | solve [s] | storage [s] | "
-          "sampling [s] | storage+sampling / solve | p90 | storage / solve |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| workers | solves | throughput [solves/min] | solve [s] | storage between solves "
+          "[s] | sampling [s] | (storage + sampling) / solve | p90 | reporting beside the "
+          "next solve [s] | all storage + sampling / solve |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         m = r["median"]
         print(f"| {r['workers']} | {r['solves']} | {r['throughput_per_min']:.1f} | "
               f"{m['solve_s']:.2f} | {m['storage_s']:.3f} | {m['sampling_s']:.3f} | "
               f"{m['overhead_pct']:.1f}% | {r['p90_overhead_pct']:.1f}% | "
-              f"{r['median_storage_pct']:.1f}% |")
+              f"{m['background_s']:.3f} | {m['all_storage_pct']:.1f}% |")
     print("\nstorage parts (median s): " + "; ".join(
         f"{r['workers']} workers: " + ", ".join(f"{k} {v:.3f}" for k, v in
                                                 r["parts_median_s"].items()) for r in rows))

@@ -78,6 +78,8 @@ class CampaignFolder:
         self.spec: CampaignSpec = load_spec(self.root / "spec.toml", base=base)
         self._store = None
         self._storage = None
+        self.defer_uploads = False
+        self._uploads: list = []
 
     # -- creation and identity -----------------------------------------------------------------
     @classmethod
@@ -312,14 +314,27 @@ class CampaignFolder:
         except OSError as exc:
             raise _write_error(stem.parent / names[0], exc) from None
         if self.store.kind == "database":
-            self.retry(lambda: self.store.put_many(items), f"storing solve {stem.name}")
+            if self.defer_uploads:  # the caller uploads them (take_uploads) before reporting
+                self._uploads.append((stem.name, items))
+            else:
+                self.retry(lambda: self.store.put_many(items), f"storing solve {stem.name}")
         self.last_sha256 = sha256_bytes(js)
         return stem.parent / names[2]
+
+    def take_uploads(self) -> list:
+        """The database uploads deferred since the last call: [(name, items)]."""
+        out, self._uploads = self._uploads, []
+        return out
 
     def solve_index(self) -> list[dict]:
         """Metadata of every stored solve (JSON only; cheap)."""
         out = []
-        for name, data in self.store.json_items():
+        items = self.store.json_items()
+        if self.store.kind == "database":  # this worker's solves whose upload is still due
+            have = {name for name, _ in items}
+            items += [(n, d) for n, d in FolderArtifacts(self.root / "solves").json_items()
+                      if n not in have]
+        for name, data in items:
             try:
                 meta = json.loads(data)
             except (json.JSONDecodeError, UnicodeDecodeError):

@@ -64,8 +64,9 @@ def _table(df: pd.DataFrame) -> str:
 def _feasible_trials(study):
     from optuna.trial import TrialState
 
+    corrupt = study.user_attrs.get("chicane:corrupt", {})
     return [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE
-            and all(v <= 0 for v in t.constraints.values())
+            and all(v <= 0 for v in t.constraints.values()) and str(t.number) not in corrupt
             and t.system_attrs.get("chicane:proposal") != "refine"]
 
 

@@ -24,6 +24,11 @@ alive (at once), on any host when the lease has expired and the reaper itself ha
 connected to the storage for a whole lease (so an outage that stopped renewals everywhere is
 not mistaken for death). A reaped trial is FAIL with the reason and its design re-queued once.
 
+The solver process overlaps storage with work: the database upload of a solve's artifacts and
+the report of its outcome run in a reporting thread while the next design is asked and solved
+(at most one report in flight; the trial stays RUNNING and leased until it is reported, and its
+artifacts are stored before its outcome).
+
 Storage calls of both processes are retried through outages (:func:`campaigns.storage.retrying`;
 ``[storage] outage_s`` in the spec, default 600 s); a longer outage stops the worker with a
 one-line message. Every finished trial appends a line to ``logs/ledger-HOST-PID.jsonl``
@@ -235,10 +240,13 @@ class _Control:
         fd = os.environ.get("CHICANE_CONTROL_FD")
         self.fh = os.fdopen(int(fd), "w", buffering=1) if fd else None
 
+        self.lock = threading.Lock()
+
     def send(self, *words) -> None:
         if self.fh is not None:
-            self.fh.write(" ".join(str(w) for w in words) + "\n")
-            self.fh.flush()
+            with self.lock:  # the main thread and the reporting thread both send
+                self.fh.write(" ".join(str(w) for w in words) + "\n")
+                self.fh.flush()
 
 
 def _die_with_parent() -> None:
@@ -295,6 +303,11 @@ class _Solver:
         folder, spec = self.folder, self.spec
         folder.check_writable()
         folder.retry = self.retry
+        folder.defer_uploads = True  # uploaded by the reporting thread, before the report
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._reporter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="report")
+        self._pending = None
         storage = self.retry(lambda: folder.storage(), "opening the storage")
         sampler = _TimedSampler(make_campaign_sampler(spec))
         study = self.retry(lambda: optuna.load_study(study_name=spec.name, storage=storage,
@@ -371,22 +384,43 @@ class _Solver:
                 # the solve ran but its result could not be stored (full disk, read-only
                 # folder): not the design's fault, so it is solved again once there is room
                 outcome.attrs["requeued"] = "retry_of" not in trial.user_attrs
-            t_rec = time.perf_counter()
-            told = self._record(study, trial, outcome)
-            if outcome.attrs.get("requeued"):
-                self.retry(lambda t=trial: study.enqueue_trial(
-                    dict(t.params), user_attrs={"retry_of": t.number}, skip_if_exists=False),
-                    f"re-queueing trial {trial.number}")
-            timing["record_s"] = time.perf_counter() - t_rec
-            self.control.send("TOLD", trial.number)
+            uploads = folder.take_uploads()
+            self._drain()  # at most one report in flight: the previous trial's is done
             if outcome.error is not None:
+                self._report(study, trial, outcome, timing, uploads, t_loop)
                 log.error("trial %d raised %s", trial.number, outcome.attrs.get("fail_reason"))
                 raise outcome.error
+            # The upload of the artifacts and the report run beside the next ask and solve;
+            # the trial stays RUNNING (and leased) until both are done, artifacts first.
+            self._pending = self._reporter.submit(self._report, study, trial, outcome, timing,
+                                                  uploads, t_loop)
+        self._drain()
+        log.info("solver %s stops after %d solves", self.me, done)
+        return done
+
+    def _drain(self) -> None:
+        """Wait for the report in flight; its error (storage gone for good) is raised here."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            pending.result()
+
+    def _report(self, study, trial, outcome, timing, uploads, t_loop) -> None:
+        t_rec = time.perf_counter()
+        for name, items in uploads:  # the solve's artifacts exist before it is reported
+            self.retry(lambda i=items: self.folder.store.put_many(i), f"storing solve {name}")
+        timing["upload_s"] = time.perf_counter() - t_rec
+        t_tell = time.perf_counter()
+        told = self._record(study, trial, outcome)
+        if outcome.attrs.get("requeued"):
+            self.retry(lambda t=trial: study.enqueue_trial(
+                dict(t.params), user_attrs={"retry_of": t.number}, skip_if_exists=False),
+                f"re-queueing trial {trial.number}")
+        timing["record_s"] = time.perf_counter() - t_tell
+        self.control.send("TOLD", trial.number)
+        if outcome.error is None:
             self._ledger(trial, outcome.kind if told else "lost", timing)
             log.info("trial %d: %s in %.1f s (solve %.1f s)", trial.number, outcome.kind,
                      time.perf_counter() - t_loop, timing["solve_s"])
-        log.info("solver %s stops after %d solves", self.me, done)
-        return done
 
     def _record(self, study, trial, outcome) -> bool:
         def tell():
@@ -493,7 +527,9 @@ class _Supervisor:
         self.spec = folder.spec
         self.storage_url = storage_url
         self.max_solves = max_solves
-        self.current: dict | None = None  # {"number", "trial_id", "attempt", "since"}
+        # trials of the solver process not yet reported: number -> {"trial_id", "attempt",
+        # "since"}; at most two (one being reported while the next one solves)
+        self.inflight: dict[int, dict] = {}
         self.lock = threading.Lock()
         self.child: subprocess.Popen | None = None
         self.stop = False
@@ -519,15 +555,18 @@ class _Supervisor:
                 line, buf = buf.split(b"\n", 1)
                 words = line.decode().split()
                 with self.lock:
+                    now = time.monotonic()
                     if words[0] == "ASK":
-                        self.current = {"number": int(words[1]), "trial_id": int(words[2]),
-                                        "attempt": 0, "since": time.monotonic()}
-                    elif words[0] == "SOLVE" and self.current:
-                        self.current.update(attempt=int(words[2]), since=time.monotonic())
-                    elif words[0] == "WAIT" and self.current:
-                        self.current["since"] = time.monotonic()  # the clock restarts
+                        n = int(words[1])
+                        self.inflight[n] = {"number": n, "trial_id": int(words[2]),
+                                            "attempt": 0, "since": now, "renewed": now}
+                    elif words[0] == "SOLVE" and int(words[1]) in self.inflight:
+                        self.inflight[int(words[1])].update(attempt=int(words[2]), since=now)
+                    elif words[0] == "WAIT":
+                        for cur in self.inflight.values():
+                            cur["since"] = now  # waiting for the storage: the clock restarts
                     elif words[0] == "TOLD":
-                        self.current = None
+                        self.inflight.pop(int(words[1]), None)
                         self.told += 1
 
     def _renew(self, cur: dict) -> None:
@@ -590,37 +629,36 @@ class _Supervisor:
             err_reader = threading.Thread(
                 target=lambda c=self.child, e=err_chunks: e.append(c.stderr.read()), daemon=True)
             err_reader.start()
-            last_renew, renewed_for = 0.0, None
             told_at_spawn = self.told
             while self.child.poll() is None:
                 time.sleep(0.2)
                 with self.lock:
-                    cur = dict(self.current) if self.current else None
-                if cur is None:
-                    continue
+                    inflight = [dict(c) for c in self.inflight.values()]
                 now = time.monotonic()
-                if renewed_for != cur["number"]:  # the solver claimed it with a fresh lease
-                    renewed_for, last_renew = cur["number"], now
-                if now - last_renew >= spec.lease_s / 3:
-                    self._renew(cur)
-                    last_renew = now
-                if now - cur["since"] > spec.time_limit_s + grace:
-                    ran = now - cur["since"]
+                for cur in inflight:
+                    if now - cur["renewed"] >= spec.lease_s / 3:
+                        self._renew(cur)
+                        with self.lock:
+                            if cur["number"] in self.inflight:
+                                self.inflight[cur["number"]]["renewed"] = now
+                overdue = [c for c in inflight if now - c["since"] > spec.time_limit_s + grace]
+                if overdue:
                     self.child.kill()
                     self.child.wait()
-                    self._fail_current(cur, (
-                        f"solve exceeded its time limit: attempt {cur['attempt']} ran "
-                        f"{ran:.0f} s, limit {spec.time_limit_s:g} s + {grace:g} s grace; the "
-                        "solver process was killed"), requeue=False)
-                    with self.lock:
-                        self.current = None
+                    for cur in overdue:
+                        self._fail_current(cur, (
+                            f"solve exceeded its time limit: attempt {cur['attempt']} ran "
+                            f"{now - cur['since']:.0f} s, limit {spec.time_limit_s:g} s + "
+                            f"{grace:g} s grace; the solver process was killed"), requeue=False)
+                        with self.lock:
+                            self.inflight.pop(cur["number"], None)
             code = self.child.wait()
             reader.join(timeout=5)
             err_reader.join(timeout=5)
             os.close(rfd)
             stderr = b"".join(err_chunks).decode(errors="replace").strip()
             with self.lock:
-                cur, self.current = self.current, None
+                left, self.inflight = list(self.inflight.values()), {}
             if self.told > told_at_spawn:
                 crashes = 0  # it did useful work before it died
             if code == 0 or (self.stop and code in (0, -signal.SIGTERM)):
@@ -629,9 +667,10 @@ class _Supervisor:
                 if stderr:
                     print(stderr.splitlines()[-1], file=sys.stderr)
                 return code
-            if cur is not None:
+            for cur in left:
                 self._fail_current(cur, f"solver process {_exit_reason(code)} during the solve",
                                    requeue=True)
+            if left:
                 crashes += 1
             elif code != -signal.SIGKILL:
                 crashes += 1

@@ -289,7 +289,7 @@ def test_solver_process_abort_fails_the_trial_and_the_campaign_goes_on(tmp_path)
 
 
 def test_a_hung_solve_is_killed_at_its_time_limit_and_the_campaign_goes_on(tmp_path):
-    _, root = make_campaign(tmp_path, solves=3, time_limit=20)
+    _, root = make_campaign(tmp_path, solves=3, time_limit=30)  # a cold solve takes ~8 s
     w = start_worker(root, CHICANE_FAULT="hang@2")
     _, err = w.communicate(timeout=600)
     assert w.returncode == 0, err
@@ -297,7 +297,7 @@ def test_a_hung_solve_is_killed_at_its_time_limit_and_the_campaign_goes_on(tmp_p
     failed = [t for t in study.trials if t.state == TrialState.FAIL]
     assert len(failed) == 1
     reason = failed[0].user_attrs["fail_reason"]
-    assert "exceeded its time limit" in reason and "limit 20 s" in reason
+    assert "exceeded its time limit" in reason and "limit 30 s + 10 s grace" in reason
     assert failed[0].user_attrs["requeued"] is False  # a design that hangs is not retried
     assert len(completed(study)) == 2 and budget_used(study) == 3
 
