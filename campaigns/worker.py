@@ -308,6 +308,7 @@ class _Solver:
 
         self._reporter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="report")
         self._pending = None
+        self._deferred = None
         storage = self.retry(lambda: folder.storage(), "opening the storage")
         sampler = _TimedSampler(make_campaign_sampler(spec))
         study = self.retry(lambda: optuna.load_study(study_name=spec.name, storage=storage,
@@ -358,6 +359,7 @@ class _Solver:
 
             self.retry(_claim, f"claiming trial {trial.number}")
             self.control.send("ASK", trial.number, trial._trial_id)
+            self._submit_deferred()  # the previous trial's report, beside this solve
             stem = folder.solve_stem(trial.number)
             timing = {"reap_budget_s": t_ask - t_loop, "ask_s": t_claim - t_ask,
                       "sampling_s": sampling_s, "claim_s": time.perf_counter() - t_claim,
@@ -390,13 +392,19 @@ class _Solver:
                 self._report(study, trial, outcome, timing, uploads, t_loop)
                 log.error("trial %d raised %s", trial.number, outcome.attrs.get("fail_reason"))
                 raise outcome.error
-            # The upload of the artifacts and the report run beside the next ask and solve;
-            # the trial stays RUNNING (and leased) until both are done, artifacts first.
-            self._pending = self._reporter.submit(self._report, study, trial, outcome, timing,
-                                                  uploads, t_loop)
+            # The upload of the artifacts and the report run beside the next solve (started
+            # once the next design is claimed, so that they do not compete with the ask); the
+            # trial stays RUNNING (and leased) until both are done, artifacts first.
+            self._deferred = (study, trial, outcome, timing, uploads, t_loop)
+        self._submit_deferred()
         self._drain()
         log.info("solver %s stops after %d solves", self.me, done)
         return done
+
+    def _submit_deferred(self) -> None:
+        if self._deferred is not None:
+            args, self._deferred = self._deferred, None
+            self._pending = self._reporter.submit(self._report, *args)
 
     def _drain(self) -> None:
         """Wait for the report in flight; its error (storage gone for good) is raised here."""
