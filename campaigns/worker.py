@@ -585,8 +585,68 @@ class _Supervisor:
             log.info("lease of trial %d not renewed: %s", cur["number"],
                      str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
 
+    def _recover(self, cur: dict) -> bool:
+        """Report a trial whose solve finished and was written locally, but whose report the
+        solver process did not make before it died (it reports one trial while solving the
+        next): its checked local artifact is the result. False when there is none."""
+        from .artifacts import sha256_bytes
+        from .evaluator import INFEASIBLE_STATUSES
+        from .storage import retrying
+
+        stem = self.folder.solve_stem(cur["number"])
+        js = stem.with_suffix(".json")
+        if not js.is_file():
+            return False
+        try:
+            meta = self.folder.verify_solve(stem)
+        except CampaignError:
+            return False
+        if meta.get("success"):
+            value, violation = meta["lap_time_s"], 0.0
+        elif meta.get("status") in INFEASIBLE_STATUSES:
+            value, violation = meta["lap_time_s"], 1.0
+        else:
+            return False  # a failed first attempt: the retry never ran
+        raw = js.read_bytes()
+        attrs = {"artifact": f"solves/{js.name}", "artifact_sha256": sha256_bytes(raw),
+                 "status": meta.get("status"), "iterations": meta.get("iterations"),
+                 "solve_time_s": round(float(meta.get("solve_time_s", 0.0)), 3),
+                 "warm_started": meta.get("warm_started"),
+                 "attempts": int(meta.get("attempt", 0)) + 1,
+                 "recovered": "reported by the supervisor: the solver process died first"}
+        if violation == 0.0:
+            attrs["gradient"] = meta.get("gradient") or {}
+        else:
+            attrs["infeasible_reason"] = f"IPOPT: {meta.get('status')}"
+
+        def do():
+            storage = self._storage()
+            if self.folder.store.kind == "database":
+                names = [stem.name + sfx for sfx in (".parquet", ".npz", ".json")]
+                self.folder.store.put_many([(n, (stem.parent / n).read_bytes()) for n in names])
+            if storage.get_trial(cur["trial_id"]).state != TrialState.RUNNING:
+                return False
+            set_trial_attrs(storage, cur["trial_id"], attrs,
+                            system={"constraints:violation": violation})
+            storage.set_trial_state_values(cur["trial_id"], TrialState.COMPLETE, [value])
+            return True
+
+        try:
+            done = retrying(do, what=f"reporting trial {cur['number']}",
+                            url=self.folder.storage_url, budget_s=self.spec.outage_s)
+        except (CampaignError, RuntimeError, ValueError, OSError) as exc:
+            log.error("trial %d not recovered: %s", cur["number"], exc)
+            return False
+        if done:
+            log.warning("trial %d: solved before the solver process died; reported from its "
+                        "stored result", cur["number"])
+        return done
+
     def _fail_current(self, cur: dict, reason: str, *, requeue: bool) -> None:
         from .storage import retrying
+
+        if self._recover(cur):
+            return
 
         def do():
             study = optuna.load_study(study_name=self.spec.name, storage=self._storage())
