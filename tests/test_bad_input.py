@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_tire_file import MINIMAL_52 as TIRE  # noqa: E402 - the minimal valid MF 5.2 file
 
 SPEC = """name = "bad"
 workers = 1
@@ -34,28 +35,6 @@ spacing = 20.0
 lease_s = 60
 [sampler]
 name = "random"
-"""
-
-TIRE = """[MODEL]
-FITTYP = 6
-LONGVL = 16.7
-[DIMENSION]
-UNLOADED_RADIUS = 0.3
-[VERTICAL]
-FNOMIN = 3000
-[LONGITUDINAL_COEFFICIENTS]
-PCX1 = 1.6
-PDX1 = 1.5
-PKX1 = 30
-[LATERAL_COEFFICIENTS]
-PCY1 = 1.4
-PDY1 = 1.4
-PKY1 = -25
-PKY2 = 2
-[ALIGNING_COEFFICIENTS]
-QBZ1 = 10
-QCZ1 = 1.2
-QDZ1 = 0.1
 """
 
 
