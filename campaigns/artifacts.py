@@ -88,9 +88,6 @@ class FolderArtifacts:
                 continue
         return out
 
-    def local_path(self, name: str) -> Path:
-        return self.root / name
-
 
 class DatabaseArtifacts:
     kind = "database"
@@ -130,6 +127,3 @@ class DatabaseArtifacts:
             rows = conn.execute(sa.select(t.c.name, t.c.data).where(
                 t.c.study == self.study, t.c.name.like("%.json")).order_by(t.c.name)).all()
         return [(r[0], bytes(r[1])) for r in rows]
-
-    def local_path(self, name: str) -> Path:
-        return self.cache / name

@@ -24,7 +24,6 @@ Opening a folder never changes it unless the campaign in it is the one asked for
 from __future__ import annotations
 
 import errno
-import hashlib
 import io
 import json
 import os
@@ -49,14 +48,6 @@ SOLVES_ATTR, DEADLINE_ATTR, CORRUPT_ATTR = "chicane:solves", "chicane:deadline",
 
 class CorruptArtifact(CampaignError):  # noqa: N818 - reads as the condition it names
     """A stored solve does not match its checksum (changed, truncated or missing)."""
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _write_error(path, exc: OSError) -> CampaignError:
