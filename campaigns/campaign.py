@@ -15,7 +15,7 @@ import optuna
 from optuna.trial import TrialState
 
 from .errors import CampaignError
-from .folder import CampaignFolder
+from .folder import CampaignFolder, corrupt_trials, was_redone
 from .spec import CampaignSpec, load_spec
 from .storage import is_transient, retrying
 from .table import TARGET, surrogate_box, training_frame, trials_frame
@@ -41,13 +41,12 @@ def load_study(folder: CampaignFolder, storage_url: str | None = None):
 
 def _summary(study) -> dict:
     trials = study.get_trials(deepcopy=False)
-    corrupt = study.user_attrs.get("chicane:corrupt", {})
+    corrupt = corrupt_trials(study.user_attrs)
     done = [t for t in trials if t.state == TrialState.COMPLETE
             and t.system_attrs.get("chicane:proposal") != "refine"
             and str(t.number) not in corrupt]
     feas = [t for t in done if all(v <= 0 for v in t.constraints.values())]
-    failed = [t for t in trials if t.state == TrialState.FAIL
-              and not t.user_attrs.get("requeued", t.user_attrs.get("reaped"))]
+    failed = [t for t in trials if t.state == TrialState.FAIL and not was_redone(t)]
     running = [t for t in trials if t.state == TrialState.RUNNING]
     times = [t.user_attrs.get("solve_time_s") for t in done if t.user_attrs.get("solve_time_s")]
     best = min((t.value for t in feas), default=math.nan)
@@ -170,7 +169,7 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
     trials = study.get_trials(deepcopy=False)
     done = {t.user_attrs.get("refined_from") for t in trials
             if t.system_attrs.get("chicane:proposal") == "refine"}
-    corrupt = study.user_attrs.get("chicane:corrupt", {})
+    corrupt = corrupt_trials(study.user_attrs)
     feas = sorted((t for t in trials if t.state == TrialState.COMPLETE
                    and all(v <= 0 for v in t.constraints.values())
                    and str(t.number) not in corrupt

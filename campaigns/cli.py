@@ -265,7 +265,9 @@ def _campaign_verify(args) -> int:
     folder = CampaignFolder.open(args.dir)
     study = load_study(folder, args.storage)
     found = verify_campaign(folder, study, requeue=not args.no_requeue)
-    known = study.user_attrs.get("chicane:corrupt", {})
+    from campaigns.folder import corrupt_trials
+
+    known = corrupt_trials(study.user_attrs)
     for f in found:
         print(f"trial {f['trial']}: CORRUPT: {f['reason']}"
               + ("" if args.no_requeue else "; queued to be solved again"))

@@ -39,11 +39,24 @@ from .errors import CampaignError
 from .spec import CampaignSpec, load_spec
 from .storage import engine_of, is_rdb, open_storage, redact
 
-__all__ = ["CampaignFolder", "open_storage", "CorruptArtifact", "SPEC_ATTR", "CORRUPT_ATTR"]
+__all__ = ["CampaignFolder", "open_storage", "CorruptArtifact", "SPEC_ATTR", "CORRUPT_ATTR",
+           "corrupt_trials", "was_redone"]
 
 IDENTITY = "campaign.json"
 SPEC_ATTR, BASE_ATTR, FP_ATTR = "chicane:spec", "chicane:spec_base", "chicane:fingerprint"
 SOLVES_ATTR, DEADLINE_ATTR, CORRUPT_ATTR = "chicane:solves", "chicane:deadline", "chicane:corrupt"
+
+
+def corrupt_trials(attrs: dict) -> dict:
+    """``{trial number (str): reason}`` of the trials whose stored result failed its checksum
+    (``attrs``: the study's user attributes); they are solved again and never read as data."""
+    return attrs.get(CORRUPT_ATTR, {})
+
+
+def was_redone(trial) -> bool:
+    """A FAIL trial whose design was queued again (its worker died, or its result could not be
+    stored): it counts neither as a failure nor against the budget."""
+    return bool(trial.user_attrs.get("requeued", trial.user_attrs.get("reaped")))
 
 
 class CorruptArtifact(CampaignError):  # noqa: N818 - reads as the condition it names

@@ -64,7 +64,9 @@ def _table(df: pd.DataFrame) -> str:
 def _feasible_trials(study):
     from optuna.trial import TrialState
 
-    corrupt = study.user_attrs.get("chicane:corrupt", {})
+    from .folder import corrupt_trials
+
+    corrupt = corrupt_trials(study.user_attrs)
     return [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE
             and all(v <= 0 for v in t.constraints.values()) and str(t.number) not in corrupt
             and t.system_attrs.get("chicane:proposal") != "refine"]

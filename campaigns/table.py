@@ -16,7 +16,9 @@ TARGET = "lap_time"
 def trials_frame(study, spec) -> pd.DataFrame:
     """One row per trial: design, outcome, lap time, gradient, solver statistics."""
     names = [d.name for d in spec.design] + list(spec.grid)
-    corrupt = study.user_attrs.get("chicane:corrupt", {})
+    from .folder import corrupt_trials
+
+    corrupt = corrupt_trials(study.user_attrs)
     rows = []
     for t in study.get_trials(deepcopy=False):
         feasible = t.state == TrialState.COMPLETE and all(

@@ -215,7 +215,9 @@ def reap_dead_trials(study, lease_s: float, *, judge_leases: bool = True) -> lis
 def budget_used(study, corrupt: dict | None = None) -> int:
     """Solves that count against the budget: finished (not interrupted and redone), running,
     not refinements, not results found corrupted (those are solved again)."""
-    corrupt = study.user_attrs.get("chicane:corrupt", {}) if corrupt is None else corrupt
+    from .folder import corrupt_trials, was_redone
+
+    corrupt = corrupt_trials(study.user_attrs) if corrupt is None else corrupt
     n = 0
     for t in study.get_trials(deepcopy=False):
         if t.system_attrs.get("chicane:proposal") == "refine" or t.user_attrs.get("refine"):
@@ -224,8 +226,7 @@ def budget_used(study, corrupt: dict | None = None) -> int:
             continue
         if t.state == TrialState.COMPLETE or t.state == TrialState.RUNNING:
             n += 1
-        elif t.state == TrialState.FAIL and not t.user_attrs.get("requeued",
-                                                                 t.user_attrs.get("reaped")):
+        elif t.state == TrialState.FAIL and not was_redone(t):
             n += 1
     return n
 
@@ -298,6 +299,7 @@ class _Solver:
         from explore import run_objective
 
         from .evaluator import LapTimeEvaluator
+        from .folder import corrupt_trials
 
         torch.set_num_threads(1)
         folder, spec = self.folder, self.spec
@@ -340,7 +342,7 @@ class _Solver:
                 break
             solves = folder.solves_budget(attrs)
             if solves is not None and self.retry(
-                    lambda a=attrs: budget_used(study, a.get("chicane:corrupt", {})),
+                    lambda a=attrs: budget_used(study, corrupt_trials(a)),
                     "counting the budget") >= solves:
                 waiting = self.retry(lambda: study.get_trials(
                     deepcopy=False, states=(TrialState.WAITING,)), "reading queued trials")
