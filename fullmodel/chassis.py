@@ -23,7 +23,8 @@ J_u + i_g^2 J_d (eqs. 27-28). The equations of motion are obtained by differenti
 CasADi (eq. 37-38 in the form M(q) q'' = Q - (dp/dq q' - dT/dq), p = dT/dq'), not by hand.
 
 Generalised forces come from virtual work (eq. 36): every force acts at a point whose position
-is a function of q, and Q = sum_k (dr_k/dq)^T F_k; :class:`ForcePoint` builds those Jacobians.
+is a function of q, and Q = sum_k (dr_k/dq)^T F_k; :class:`Configuration` evaluates those
+Jacobians at the model's state, and :mod:`fullmodel.forces` says where each tire force acts.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ __all__ = [
     "N_Q",
     "Q_NAMES",
     "ChassisSymbols",
+    "Configuration",
     "corner_positions",
     "kinetic_energy",
     "lagrange_terms",
@@ -104,6 +106,35 @@ class ChassisSymbols:
         return self.q[6:10]
 
 
+class Configuration:
+    """The chassis at the model's state: generalised coordinates q(x) and velocities dq(x).
+
+    Point positions are written with the symbols of :class:`ChassisSymbols`; this evaluates
+    their Jacobians dr/dq and velocities at the state, so that forces given as expressions of
+    the state become generalised forces Q = (dr/dq)^T F (eq. 36).
+    """
+
+    def __init__(self, symbols: ChassisSymbols, q_state, dq_state):
+        self.symbols = symbols
+        self.q = q_state
+        self.dq = dq_state
+
+    def at(self, expr):
+        """``expr`` of (q, dq) evaluated at the state."""
+        s = self.symbols
+        return ca.substitute(expr, ca.vertcat(s.q, s.dq), ca.vertcat(self.q, self.dq))
+
+    def jacobian(self, point):
+        return self.at(ca.jacobian(point, self.symbols.q))
+
+    def velocity(self, point):
+        return ca.mtimes(self.jacobian(point), self.dq)
+
+    def force(self, point, force):
+        """Q contribution of ``force`` (global axes) acting at ``point`` (eq. 36)."""
+        return ca.mtimes(self.jacobian(point).T, force)
+
+
 def corner_positions(lf, lr, track_front, track_rear):
     """x_w, y_w of the four corners relative to the CoG (eq. 15), corner order fr, fl, rr, rl."""
     x = ca.vertcat(lf, lf, -lr, -lr)
@@ -131,10 +162,10 @@ def unsprung_point(s: ChassisSymbols, i: int, x, y) -> ca.SX:
 
 
 def contact_point(s: ChassisSymbols, x, y) -> ca.SX:
-    """Global position of the contact point below corner (x, y): the body point at ground level.
+    """Global position of the body point at ground level below corner (x, y).
 
-    Tire horizontal forces act here, so that their roll and pitch arms are the CoG height, as
-    in eq. (35); the contact point is on the ground (its height is 0).
+    Only the paper's printed eq. (35) applies the tire's horizontal forces here (see
+    :mod:`fullmodel.forces`); the physical form applies them to the wheel.
     """
     z_c = -(s.Z + y * s.roll - x * s.pitch)
     gx, gy = _to_global(s, x + s.pitch * z_c, y - s.roll * z_c)
@@ -164,8 +195,3 @@ def lagrange_terms(s: ChassisSymbols, T):
     M = ca.jacobian(p, s.dq)
     C = ca.mtimes(ca.jacobian(p, s.q), s.dq) - ca.gradient(T, s.q)
     return M, C
-
-
-def generalized_force(s: ChassisSymbols, point, force) -> ca.SX:
-    """Q contribution of a force vector (global axes) at a point r(q): (dr/dq)^T F (eq. 36)."""
-    return ca.mtimes(ca.jacobian(point, s.q).T, force)

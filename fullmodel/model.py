@@ -6,30 +6,34 @@ velocities of the four wheel centres ``zdot_*``; the wheel spin rates ``omega_*`
 positions ``X, Y`` (global), ``Z``, ``roll, pitch, yaw`` and the wheel-centre heights ``z_*``.
 The wheel spin angles of eq. (13) are cyclic (nothing depends on them) and are left out.
 
-Control u (5): ``steer``, the steering input (steering-wheel angle) [rad], and the four wheel
-torques ``torque_*`` [N m] (eq. 8), positive driving.
+Control u (6): ``steer``, the steering input (steering-wheel angle) [rad]; the four motor
+torques ``torque_*`` at the wheels (after the gear) [N m], positive driving, negative
+regenerating (eq. 8); ``brake``, the friction-brake demand [N m] >= 0, split by the brake
+balance (:mod:`fullmodel.brakes`).
 
 Parameters p: the design variables named when the model is built (any numeric entries of
 :data:`fullmodel.vehicle.CATALOGUE`); every other quantity is a number from the vehicle. The
 mounting is structural: one model per mounting.
 
-Physics (sections III-A..E): :mod:`fullmodel.chassis` (kinematics, Lagrange), the Magic Formula
-tires (:mod:`fullmodel.tire`), suspension springs, dampers and anti-roll bars through motion
-ratios (eqs. 39-44), kinematic tables (eqs. 45-48) as cubic B-spline interpolants, aerodynamic
-drag and downforce (eq. 33), the motor envelope and mass model (:mod:`fullmodel.powertrain`).
+The physics, one room each (the model only assembles them):
 
-Modelling choices the paper leaves open (each documented where it is made):
+* :mod:`fullmodel.chassis`: kinematics, kinetic energy, Lagrange's equations (eqs. 13-38);
+* :mod:`fullmodel.corner`: suspension kinematics tables, tire normal load, slips (eqs. 41-48);
+* :mod:`fullmodel.tire`: the Magic Formula (eq. 49);
+* :mod:`fullmodel.suspension`: springs, dampers, anti-roll bars (eqs. 39-44);
+* :mod:`fullmodel.aero`: drag and downforce (eq. 33);
+* :mod:`fullmodel.powertrain`: motor envelope, mass and rotor inertia (eqs. 9-11, 57-58);
+* :mod:`fullmodel.brakes`: friction brakes with a balance, regeneration;
+* :mod:`fullmodel.forces`: where the tire forces and wheel torques act (eqs. 34-36), in the
+  physical form (default) or the paper's printed eq. (35) (``reaction_torque="paper-eq35"``).
 
-* springs are preloaded so that the car sits at its design ride height (CoG height ``cog_height``,
-  zero jounce) at rest, for every design; the on-board powertrain mass sits at the sprung CoG;
-* the tire's normal load is k_t (R0 - z) - c_t dz/dt (VERTICAL_STIFFNESS and VERTICAL_DAMPING of
-  the ``.tir`` file), floored smoothly at 0 over ``fz_smoothing`` N;
-* slip ratio and slip angle use the wheel-centre velocity in the wheel plane and the effective
-  rolling radius of the ``.tir`` file (BREFF, DREFF, FREFF); the speed in their denominators is
-  sqrt(v^2 + v_min^2) with v_min = ``slip_speed_floor`` (0.5 m/s: 0.03% at 20 m/s);
-* inclination (ISO-W camber) = the table's camber (negative = top inboard), sign-flipped on the
-  left wheels, plus the body roll;
-* the downforce acts downward at the axles; the drag at ``drag_height`` above ground.
+Modelling choices the paper leaves open (each documented where it is made): springs preloaded
+to the design ride height (CoG height ``cog_height``, zero jounce at rest) for every design;
+the on-board powertrain mass at the sprung CoG; the rotor spins with i_g times the wheel's
+spin (eq. 27), its inertia lumped onto the wheel as i_g^2 J_d (eq. 28): the rotor's reaction on
+the housing when it accelerates relative to the body (J_d i_g (i_g - 1) theta'', ~1% of the
+longitudinal load transfer) is left out with it; the downforce acts at the axles, the drag at
+``drag_height`` above the ground.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from fullmodel import chassis, powertrain
+from fullmodel import aero, brakes, chassis, corner, forces, powertrain, suspension
 from fullmodel.errors import UnknownNameError, VehicleError, close_matches_hint
 from fullmodel.tire import MagicFormula
 from fullmodel.vehicle import CATALOGUE, Vehicle
@@ -54,6 +58,7 @@ __all__ = [
 ]
 
 CORNERS = ("fr", "fl", "rr", "rl")
+AXLE = (0, 0, 1, 1)  # axle of each corner: 0 front, 1 rear
 STATE_NAMES = (
     ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate")
     + tuple(f"zdot_{c}" for c in CORNERS)
@@ -61,8 +66,10 @@ STATE_NAMES = (
     + ("X", "Y", "Z", "roll", "pitch", "yaw")
     + tuple(f"z_{c}" for c in CORNERS)
 )
-CONTROL_NAMES = ("steer",) + tuple(f"torque_{c}" for c in CORNERS)
+CONTROL_NAMES = ("steer",) + tuple(f"torque_{c}" for c in CORNERS) + ("brake",)
 N_X, N_U = len(STATE_NAMES), len(CONTROL_NAMES)
+# tire loads of :meth:`VehicleModel.eom_from_loads`, per corner in this order (ISO-W axes)
+LOAD_NAMES = ("fx", "fy", "fz", "mx", "my", "mz")
 
 _PER_CORNER = (
     "fz",
@@ -82,6 +89,7 @@ _PER_CORNER = (
     "motor_torque",
     "motor_torque_limit",
     "motor_speed_limit_rpm",
+    "brake_torque",
     "wheel_vx",
 )
 SIGNAL_NAMES = tuple(f"{s}_{c}" for s in _PER_CORNER for c in CORNERS) + (
@@ -90,7 +98,8 @@ SIGNAL_NAMES = tuple(f"{s}_{c}" for s in _PER_CORNER for c in CORNERS) + (
     "downforce_rear",
     "kinetic_energy",
     "potential_energy",
-    "power_torque",
+    "power_motor",
+    "power_brake",
     "power_tire",
     "power_aero",
     "power_damper",
@@ -100,27 +109,36 @@ SIGNAL_NAMES = tuple(f"{s}_{c}" for s in _PER_CORNER for c in CORNERS) + (
 
 @dataclass(frozen=True)
 class ModelOptions:
-    """Regularisation constants of the model (each documented in the module docstring)."""
+    """Modelling choices and regularisation constants of the model.
 
-    slip_speed_floor: float = 0.5  # m/s, in the slip denominators
-    fz_smoothing: float = 1.0  # N, smooth floor of the tire normal load at 0
-    drag_speed_smoothing: float = 0.1  # m/s, drag ~ vx sqrt(vx^2 + eps^2)
-    table_jounce_margin: float = 2.0  # anti-roll table spans this many times the jounce range
+    slip_speed_floor [m/s]: v_min in the slip denominators (0.5 m/s: 0.03% at 20 m/s);
+    fz_smoothing [N]: width of the smooth floor of the tire normal load at 0; drag_speed_smoothing
+    [m/s]: drag ~ vx sqrt(vx^2 + eps^2); table_jounce_margin: the anti-roll table spans this many
+    times the kinematic tables' jounce range; brake_speed_smoothing [rad/s]: friction torque
+    ~ tanh(omega / eps); reaction_torque: ``"physical"`` or ``"paper-eq35"`` (where the tire
+    forces act, :mod:`fullmodel.forces`); brakes: ``"physical"`` (balance, regeneration) or
+    ``"ideal"`` (:mod:`fullmodel.brakes`).
+    """
 
+    slip_speed_floor: float = 0.5
+    fz_smoothing: float = 1.0
+    drag_speed_smoothing: float = 0.1
+    table_jounce_margin: float = 2.0
+    brake_speed_smoothing: float = 0.1
+    reaction_torque: str = "physical"
+    brakes: str = "physical"
 
-def _smooth_pos(x, eps):
-    """0.5 (x + sqrt(x^2 + eps^2)): a smooth max(x, 0) within eps."""
-    return 0.5 * (x + ca.sqrt(x * x + eps * eps))
-
-
-def _table_function(name: str, table, mirror: bool = False) -> ca.Function:
-    """Cubic B-spline interpolant of a KinematicTable (2-D, or 1-D with one steer column)."""
-    jounce = np.asarray(table.jounce, dtype=float)
-    values = np.asarray(table.values, dtype=float)
-    if len(table.steer) == 1:
-        return ca.interpolant(name, "bspline", [jounce], values[:, 0])
-    steer = np.asarray(table.steer, dtype=float)
-    return ca.interpolant(name, "bspline", [jounce, steer], values.ravel(order="F"))
+    def __post_init__(self):
+        for name, choices in (
+            ("reaction_torque", forces.REACTION_TORQUE),
+            ("brakes", brakes.BRAKE_MODELS),
+        ):
+            value = getattr(self, name)
+            if value not in choices:
+                raise VehicleError(
+                    f"ModelOptions.{name} = {value!r}: expected one of "
+                    f"{', '.join(repr(c) for c in choices)}"
+                )
 
 
 def _quantities(vehicle: Vehicle, p: dict) -> dict:
@@ -149,7 +167,7 @@ def _quantities(vehicle: Vehicle, p: dict) -> dict:
         base_speed_rpm=[pt.front.base_speed_rpm, pt.rear.base_speed_rpm],
         cpsr=[pt.front.cpsr, pt.rear.cpsr],
         gear_ratio=[pt.front.gear_ratio, pt.rear.gear_ratio],
-        motor_inertia=[pt.front.motor_inertia, pt.rear.motor_inertia],
+        brake_balance=v.brakes.balance,
     )
     axle = {"front": 0, "rear": 1}
     for name, value in p.items():
@@ -158,8 +176,8 @@ def _quantities(vehicle: Vehicle, p: dict) -> dict:
             q[name] = [value, value]
         elif base in ("base_speed_rpm", "cpsr", "gear_ratio") and side in axle:
             q[base][axle[side]] = value
-        elif name == "power_rear_kw":
-            q["power_rear_kw"] = value
+        elif name in ("power_rear_kw", "brake_balance"):
+            q[name] = value
         elif name == "cog_to_front_axle":
             wheelbase = q["lf"] + q["lr"]
             q["lf"], q["lr"] = value, wheelbase - value
@@ -181,13 +199,81 @@ def _quantities(vehicle: Vehicle, p: dict) -> dict:
     return q
 
 
+@dataclass(frozen=True)
+class _Masses:
+    """Masses and inertias of one design (eqs. 27-28, 57-58); expressions of p."""
+
+    motor_power_kw: list  # P_max of each corner's motor
+    powertrain: list  # motor + gearbox mass of each corner [kg]
+    rotor_inertia: list  # J_d of each corner's rotor [kg m^2]
+    sprung: object
+    unsprung: list
+    spin: list  # J_u + i_g^2 J_d of each wheel
+    total: object
+
+
+def _masses(vehicle: Vehicle, q: dict) -> _Masses:
+    """Powertrain masses (eq. 58) and rotor inertias, and where they sit: in the sprung mass
+    (on-board) or in the unsprung masses (in-wheel)."""
+    comps = vehicle.powertrain.components
+    power_axle = [q["power_total_kw"] - q["power_rear_kw"], q["power_rear_kw"]]
+    motor_power = [power_axle[a] / 2 for a in AXLE]
+    speed = [q["base_speed_rpm"][a] for a in AXLE]
+    gear = [q["gear_ratio"][a] for a in AXLE]
+    m_pt = [
+        powertrain.corner_powertrain_mass(motor_power[i], speed[i], gear[i], comps)
+        for i in range(4)
+    ]
+    j_rotor = [powertrain.rotor_inertia(motor_power[i], speed[i], comps) for i in range(4)]
+    in_wheel = vehicle.powertrain.mounting == "in-wheel"
+    m_u = [q["unsprung_mass"][i] + (m_pt[i] if in_wheel else 0.0) for i in range(4)]
+    m_s = q["body_mass"] + (0.0 if in_wheel else sum(m_pt))
+    spin = [q["wheel_inertia"][i] + gear[i] ** 2 * j_rotor[i] for i in range(4)]
+    return _Masses(motor_power, m_pt, j_rotor, m_s, m_u, spin, m_s + sum(m_u))
+
+
+@dataclass(frozen=True)
+class _Symbols:
+    """The symbols the model is built from and the quantities derived from the parameters."""
+
+    p: ca.SX
+    x: ca.SX
+    u: ca.SX
+    road: ca.SX
+    q: dict
+    mass: _Masses
+    chassis: chassis.ChassisSymbols
+    conf: chassis.Configuration
+
+
+def _flat_road(road):
+    """Substitute a flat road (zero heights and rates) into an expression."""
+    return lambda expr: ca.substitute(expr, road, ca.DM.zeros(road.numel()))
+
+
+@dataclass
+class _Context:
+    """Everything of one state that the generalised forces need besides the tire loads and
+    the wheel torques (so that :meth:`VehicleModel.eom_from_loads` can take those as inputs)."""
+
+    conf: chassis.Configuration
+    x_w: list
+    y_w: list
+    delta: list  # road-wheel angles
+    inclination: list  # ISO-W camber of each wheel
+    radius: list  # wheel-centre heights above the road
+    Q_other: object  # suspension, anti-roll bars, gravity, aerodynamics
+    powers: dict  # of the forces in Q_other
+
+
 class VehicleModel:
     """The 14-DOF model of ``vehicle`` with ``design_variables`` as CasADi parameters.
 
     Attributes: ``f`` (``casadi.Function`` x, u, p -> xdot), ``signals`` (x, u, p -> the
     named derived signals of :data:`SIGNAL_NAMES`), ``p0`` (the vehicle's values of the
     design variables), ``eom`` (q, dq, Q, p -> q'': Lagrange's equations with a given
-    generalised force, used to cross-check the derivation).
+    generalised force), ``eom_from_loads`` (x, u, p, loads, wheel_torque -> q'': the model
+    with given tire loads and wheel torques, for checks against a second derivation).
     """
 
     def __init__(
@@ -224,359 +310,391 @@ class VehicleModel:
 
     # ------------------------------------------------------------------ building
     def _build(self) -> None:
-        opt = self.options
-        v = self.vehicle
-        g = v.gravity
-        p_sym = ca.SX.sym("p", len(self.design_variables))
-        q = _quantities(v, {n: p_sym[i] for i, n in enumerate(self.design_variables)})
+        """Assemble the model from its rooms (module docstring), one step per method."""
+        b = self._symbols()
+        self._geometry_and_tables(b)
+        eom, mass_terms = self._chassis_equations(b)
+        ctx, sig, pe_elastic = self._context(b)
+        loads, slip_signals = self._tire_loads(b, ctx)
+        motor, friction, drive_signals = self._wheel_torques(b)
+        Q, powers = self._generalized_forces(ctx, loads, motor, friction)
+        sig.update(slip_signals)
+        sig.update(drive_signals)
+        for key in LOAD_NAMES:
+            sig[key] = [getattr(load, key) for load in loads]
+        self._state_functions(b, eom, mass_terms, Q)
+        self._load_functions(b, eom, ctx)
+        self._signal_functions(b, sig, powers | ctx.powers, pe_elastic)
+        self._design_functions(b)
 
-        # powertrain masses and where they sit (eqs. 57-58)
-        comps = v.powertrain.components
-        power_axle = [q["power_total_kw"] - q["power_rear_kw"], q["power_rear_kw"]]
-        motor_power = [power_axle[0] / 2, power_axle[0] / 2, power_axle[1] / 2, power_axle[1] / 2]
-        ax = (0, 0, 1, 1)
-        m_pt = [
-            powertrain.corner_powertrain_mass(
-                motor_power[i], q["base_speed_rpm"][ax[i]], q["gear_ratio"][ax[i]], comps
-            )
-            for i in range(4)
-        ]
-        in_wheel = v.powertrain.mounting == "in-wheel"
-        m_u = [q["unsprung_mass"][i] + (m_pt[i] if in_wheel else 0.0) for i in range(4)]
-        m_s = q["body_mass"] + (0.0 if in_wheel else sum(m_pt))
-        spin = [
-            q["wheel_inertia"][i] + q["gear_ratio"][ax[i]] ** 2 * q["motor_inertia"][ax[i]]
-            for i in range(4)
-        ]
-        total_mass = m_s + sum(m_u)
+    def _symbols(self) -> _Symbols:
+        """State, control, parameter and road symbols; the vehicle's quantities as functions of
+        the parameters (design variables applied) and the masses they give."""
+        p = ca.SX.sym("p", len(self.design_variables))
+        q = _quantities(self.vehicle, {n: p[i] for i, n in enumerate(self.design_variables)})
+        x = ca.SX.sym("x", N_X)
+        chassis_symbols = chassis.ChassisSymbols.create()
+        # generalised coordinates at yaw = 0 (rotation invariance): X = Y = 0, dX = vx, dY = vy
+        q_state = ca.vertcat(0, 0, x[16], x[17], x[18], 0, x[20:24], ca.SX.zeros(4))
+        return _Symbols(
+            p=p,
+            x=x,
+            u=ca.SX.sym("u", N_U),
+            road=ca.SX.sym("road", 8),  # road height under each wheel [m] and its rate [m/s]
+            q=q,
+            mass=_masses(self.vehicle, q),
+            chassis=chassis_symbols,
+            conf=chassis.Configuration(chassis_symbols, q_state, x[0:14]),
+        )
 
-        lf, lr = q["lf"], q["lr"]
-        wheelbase = lf + lr
-        x_w, y_w = chassis.corner_positions(lf, lr, q["track_front"], q["track_rear"])
-
-        # tires: vertical and rolling-radius data of the .tir files
+    def _geometry_and_tables(self, b: _Symbols) -> None:
+        """Corner positions (eq. 15), tire vertical data, design ride height, kinematic tables
+        (eqs. 45-48) and anti-roll tables (eq. 44)."""
+        v, q = self.vehicle, b.q
+        x_w, y_w = chassis.corner_positions(q["lf"], q["lr"], q["track_front"], q["track_rear"])
+        self._x_w = [x_w[i] for i in range(4)]
+        self._y_w = [y_w[i] for i in range(4)]
         tire_of = (self.tires[0], self.tires[0], self.tires[1], self.tires[1])
-        tir_vals = []
-        for t in tire_of:
-            c = t.parameters.values
-            vert = t.parameters.vertical
-            kt = vert.get("VERTICAL_STIFFNESS")
-            if kt is None or kt <= 0:
-                raise VehicleError(
-                    f"{t.parameters.source}: VERTICAL_STIFFNESS is needed by the 14-DOF model"
-                )
-            ct = vert.get("VERTICAL_DAMPING", 0.0)
-            reff = tuple(vert.get(k) for k in ("BREFF", "DREFF", "FREFF"))
-            tir_vals.append(dict(kt=kt, ct=ct, R0=c["UNLOADED_RADIUS"], Fz0=c["FNOMIN"], reff=reff))
-
-        # design ride height: zero jounce at rest (preloaded springs)
-        sprung_share = [m_s * g * lr / (2 * wheelbase)] * 2 + [m_s * g * lf / (2 * wheelbase)] * 2
-        fz_static = [sprung_share[i] + m_u[i] * g for i in range(4)]
-        z_static = [tir_vals[i]["R0"] - fz_static[i] / tir_vals[i]["kt"] for i in range(4)]
-        z_w0 = [z_static[i] - q["cog_height"] for i in range(4)]
-
-        # kinematic tables (left wheel; right mirrored) and anti-roll tables
-        tables = []
-        for k in (v.kinematics_front, v.kinematics_rear):
-            tables.append(
-                dict(
-                    camber=_table_function("camber", k.camber),
-                    toe=_table_function("toe", k.toe),
-                    steer=_table_function("road_wheel_steer", k.road_wheel_steer),
-                    steer_range=(k.road_wheel_steer.steer[0], k.road_wheel_steer.steer[-1]),
-                    jounce_range=(k.camber.jounce[0], k.camber.jounce[-1]),
-                )
+        self._vertical = [corner.TireVertical.of(t) for t in tire_of]
+        self._ride_height(q, b.mass)
+        self._tables = (
+            corner.AxleTables.of(v.kinematics_front),
+            corner.AxleTables.of(v.kinematics_rear),
+        )
+        self.steer_range = self._tables[0].steer_range
+        margin = self.options.table_jounce_margin
+        self._arb = [
+            suspension.antiroll_table(
+                bar.stiffness, margin * max(abs(k.camber.jounce[0]), abs(k.camber.jounce[-1]))
             )
-        self.steer_range = tables[0]["steer_range"]
-        arb_tables = []
-        for k, stiff in zip(
-            (v.kinematics_front, v.kinematics_rear),
-            (v.antiroll_front, v.antiroll_rear),
-            strict=True,
-        ):
-            span = opt.table_jounce_margin * max(abs(k.camber.jounce[0]), abs(k.camber.jounce[-1]))
-            mean = np.linspace(-span, span, 9)
-            delta = np.linspace(-2 * span, 2 * span, 9)
-            values = -stiff.stiffness * np.tile(delta, (len(mean), 1))  # F(mean, delta) = -k dD
-            arb_tables.append(
-                ca.interpolant("antiroll", "bspline", [mean, delta], values.ravel(order="F"))
+            for bar, k in (
+                (v.antiroll_front, v.kinematics_front),
+                (v.antiroll_rear, v.kinematics_rear),
             )
+        ]
 
-        # ---- Lagrange: M(q) q'' + C(q, dq) = Q ------------------------------------------
-        s = chassis.ChassisSymbols.create()
+    def _chassis_equations(self, b: _Symbols):
+        """Lagrange's equations M(q) q'' + C(q, dq) = Q of the kinetic energy (eqs. 19-38)."""
+        s, q, mass = b.chassis, b.q, b.mass
         T = chassis.kinetic_energy(
             s,
-            body_mass=m_s,
+            body_mass=mass.sprung,
             body_inertia=q["body_inertia"],
-            unsprung_mass=m_u,
-            spin_inertia=spin,
-            x_w=[x_w[i] for i in range(4)],
-            y_w=[y_w[i] for i in range(4)],
+            unsprung_mass=mass.unsprung,
+            spin_inertia=mass.spin,
+            x_w=self._x_w,
+            y_w=self._y_w,
         )
         M, C = chassis.lagrange_terms(s, T)
         Q_in = ca.SX.sym("Q", chassis.N_Q)
-        qdd = ca.solve(M, Q_in - C)
-        eom = ca.Function("eom", [s.q, s.dq, Q_in, p_sym], [qdd], ["q", "dq", "Q", "p"], ["qdd"])
-        self._kinetic = ca.Function("kinetic", [s.q, s.dq, p_sym], [T])
+        self.eom = ca.Function(
+            "eom", [s.q, s.dq, Q_in, b.p], [ca.solve(M, Q_in - C)], ["q", "dq", "Q", "p"], ["qdd"]
+        )
+        self._kinetic = ca.Function("kinetic", [s.q, s.dq, b.p], [T])
+        return self.eom, ca.Function("mass_terms", [s.q, s.dq, b.p], [M, C])
 
-        # ---- forces at the current configuration ------------------------------------------
-        x = ca.SX.sym("x", N_X)
-        u = ca.SX.sym("u", N_U)
-        road = ca.SX.sym("road", 8)  # road height under each wheel [m] and its rate [m/s]
-        vx, vy, vz, wr, wp, wy = (x[i] for i in range(6))
-        zdot = x[6:10]
-        omega = x[10:14]
-        Z, roll, pitch, yaw = x[16], x[17], x[18], x[19]
-        zu = x[20:24]
-        steer_in = u[0]
-        torque = u[1:5]
-        # generalised coordinates at yaw = 0 (rotation invariance): X = Y = 0, dX = vx, dY = vy
-        qv = ca.vertcat(0, 0, Z, roll, pitch, 0, zu, ca.SX.zeros(4))
-        dqv = ca.vertcat(vx, vy, vz, wr, wp, wy, zdot, omega)
-        sub = lambda expr: ca.substitute(expr, ca.vertcat(s.q, s.dq), ca.vertcat(qv, dqv))  # noqa: E731
-
-        Q = ca.SX.zeros(chassis.N_Q)
-        sig: dict[str, list] = {k: [None] * 4 for k in _PER_CORNER}
-        p_tire = 0.0
-        p_torque = 0.0
-        p_damper = 0.0
-        pe_springs = 0.0
-        jounce, jounce_rate = [], []
-        for i in range(4):
-            z_w = zu[i] - (Z + y_w[i] * roll - x_w[i] * pitch)
-            jounce.append(z_w - z_w0[i])
-            jounce_rate.append(zdot[i] - (vz + y_w[i] * wr - x_w[i] * wp))
-        for i in range(4):
-            a = ax[i]
-            left = i in (1, 3)
-            tab = tables[a]
-            D, Dd = jounce[i], jounce_rate[i]
-            # kinematics (eqs. 45-48): left wheel tables, right wheel mirrored in steer
-            sgn = 1.0 if left else -1.0
-            d_in = steer_in if left else -steer_in
-            cam = tab["camber"](ca.vertcat(D, d_in))
-            toe = tab["toe"](D)
-            delta_d = sgn * tab["steer"](ca.vertcat(D, d_in))
-            delta = delta_d + (-toe if left else toe)
-            gamma = (-cam if left else cam) + roll
-            # suspension force (eqs. 39-43): preload + lambda (k lambda D + c lambda D')
-            lam = q["motion_ratio"][a]
-            c_d = q["damping"][a] * q["damping_scale"][a]
-            f_spring = sprung_share[i] + lam * lam * q["spring"][a] * D
-            f_damp = lam * lam * c_d * Dd
-            f_bs = f_spring + f_damp
-            pe_springs += sprung_share[i] * D + 0.5 * lam * lam * q["spring"][a] * D * D
-            p_damper += -f_damp * Dd
-            body_pt = chassis.body_point(s, x_w[i], y_w[i], 0.0)
-            wheel_pt = chassis.unsprung_point(s, i, x_w[i], y_w[i])
-            Q += sub(chassis.generalized_force(s, body_pt, ca.vertcat(0, 0, f_bs)))
-            Q += sub(chassis.generalized_force(s, wheel_pt, ca.vertcat(0, 0, -f_bs)))
-            # tire normal load from deflection
-            tv = tir_vals[i]
-            deflection = tv["R0"] - (zu[i] - road[i])
-            fz = _smooth_pos(
-                tv["kt"] * deflection - tv["ct"] * (zdot[i] - road[4 + i]), opt.fz_smoothing
-            )
-            Q[6 + i] += fz
-            p_tire += fz * (
-                zdot[i] - road[4 + i]
-            )  # work on the car; the road's own motion is external
-            # wheel-centre velocity in the wheel plane (eq. 22) and slips
-            v_wc = sub(ca.jtimes(wheel_pt, s.q, s.dq))
-            vxw = v_wc[0] * ca.cos(delta) + v_wc[1] * ca.sin(delta)
-            vyw = -v_wc[0] * ca.sin(delta) + v_wc[1] * ca.cos(delta)
-            bref, dref, fref = tv["reff"]
-            if None in (bref, dref, fref):
-                r_eff = zu[i]
-            else:
-                fzn = fz / tv["Fz0"]
-                r_eff = tv["R0"] - tv["Fz0"] / tv["kt"] * (dref * ca.atan(bref * fzn) + fref * fzn)
-            v_den = ca.sqrt(vxw * vxw + opt.slip_speed_floor**2)
-            kappa = (omega[i] * r_eff - vxw) / v_den
-            alpha = ca.atan(vyw / v_den)
-            tire = tire_of[i].function(
-                fz=fz, slip_ratio=kappa, slip_angle=alpha, camber=gamma, vx=vxw
-            )
-            fx, fy, my, mz = tire["Fx"], tire["Fy"], tire["My"], tire["Mz"]
-            f_h = ca.vertcat(
-                fx * ca.cos(delta) - fy * ca.sin(delta), fx * ca.sin(delta) + fy * ca.cos(delta), 0
-            )
-            cp = chassis.contact_point(s, x_w[i], y_w[i])
-            Q += sub(chassis.generalized_force(s, cp, f_h))
-            v_cp = sub(ca.jtimes(cp, s.q, s.dq))
-            Q[10 + i] += torque[i] + my - fx * zu[i]
-            Q[5] += mz
-            p_tire += ca.dot(f_h, v_cp) + (my - fx * zu[i]) * omega[i] + mz * wy
-            # drive/brake torque between wheel and body (eq. 35 rows 4-5)
-            Q[3] += torque[i] * ca.sin(delta)
-            Q[4] += -torque[i] * ca.cos(delta)
-            p_torque += torque[i] * (omega[i] - (-ca.sin(delta) * wr + ca.cos(delta) * wp))
-            # motor (eqs. 9-11)
-            ig = q["gear_ratio"][a]
-            n_motor = omega[i] * ig / powertrain.RPM_TO_RAD_S
-            sig["motor_speed_rpm"][i] = n_motor
-            sig["motor_torque"][i] = torque[i] / ig
-            sig["motor_torque_limit"][i] = powertrain.motor_torque_limit(
-                n_motor, motor_power[i], q["base_speed_rpm"][a]
-            )
-            sig["motor_speed_limit_rpm"][i] = powertrain.motor_speed_limit(
-                q["base_speed_rpm"][a], q["cpsr"][a]
-            )
-            for key, val in (
-                ("fz", fz),
-                ("fx", fx),
-                ("fy", fy),
-                ("mx", tire["Mx"]),
-                ("my", my),
-                ("mz", mz),
-                ("slip_ratio", kappa),
-                ("slip_angle", alpha),
-                ("camber", gamma),
-                ("steer_angle", delta),
-                ("jounce", D),
-                ("suspension_force", f_bs),
-                ("wheel_vx", vxw),
-            ):
-                sig[key][i] = val
-        # anti-roll bars (eq. 44): F on the right wheel, -F on the left, reactions on the body
-        pe_arb = 0.0
-        for a, (ri, li) in enumerate(((0, 1), (2, 3))):
-            mean = 0.5 * (jounce[ri] + jounce[li])
-            delta_j = jounce[ri] - jounce[li]
-            f_arb = q["arb_scale"][a] * arb_tables[a](ca.vertcat(mean, delta_j))
-            stiffness = getattr(v, "antiroll_front" if a == 0 else "antiroll_rear").stiffness
-            pe_arb += 0.5 * q["arb_scale"][a] * stiffness * delta_j**2
-            for i, f_c in ((ri, f_arb), (li, -f_arb)):
-                body_pt = chassis.body_point(s, x_w[i], y_w[i], 0.0)
-                wheel_pt = chassis.unsprung_point(s, i, x_w[i], y_w[i])
-                Q += sub(chassis.generalized_force(s, wheel_pt, ca.vertcat(0, 0, f_c)))
-                Q += sub(chassis.generalized_force(s, body_pt, ca.vertcat(0, 0, -f_c)))
-                sig["antiroll_force"][i] = f_c
-        # gravity
-        Q[2] += -m_s * g
-        for i in range(4):
-            Q[6 + i] += -m_u[i] * g
-        # aerodynamics (eq. 33)
-        aero = v.aero
-        qdyn = 0.5 * aero.air_density * aero.reference_area
-        drag = qdyn * aero.drag_coefficient * vx * ca.sqrt(vx * vx + opt.drag_speed_smoothing**2)
-        down_f = qdyn * aero.lift_coefficient_front * vx * vx
-        down_r = qdyn * aero.lift_coefficient_rear * vx * vx
-        drag_pt = chassis.body_point(s, 0.0, 0.0, aero.drag_height - q["cog_height"])
-        front_pt = chassis.body_point(s, lf, 0.0, 0.0)
-        rear_pt = chassis.body_point(s, -lr, 0.0, 0.0)
-        p_aero = 0.0
-        for pt_, force in (
-            (drag_pt, ca.vertcat(-drag, 0, 0)),
-            (front_pt, ca.vertcat(0, 0, -down_f)),
-            (rear_pt, ca.vertcat(0, 0, -down_r)),
-        ):
-            Q += sub(chassis.generalized_force(s, pt_, force))
-            p_aero += ca.dot(force, sub(ca.jtimes(pt_, s.q, s.dq)))
-
-        # ---- accelerations and the state derivative -----------------------------------------
-        qdd = eom(qv, dqv, Q, p_sym)
-        xdot = ca.vertcat(
-            qdd[0] + wy * vy,  # d/dt vx in the rotating yaw frame
-            qdd[1] - wy * vx,
-            qdd[2],
-            qdd[3],
-            qdd[4],
-            qdd[5],
-            qdd[6:10],
-            qdd[10:14],
+    def _state_functions(self, b: _Symbols, eom, mass_terms, Q) -> None:
+        """f (explicit), f_road (with a road profile) and f_implicit (for the NLP)."""
+        x, u, p, road, conf = b.x, b.u, b.p, b.road, b.conf
+        wy, vx, vy, yaw = x[5], x[0], x[1], x[19]
+        positions_dot = ca.vertcat(
             vx * ca.cos(yaw) - vy * ca.sin(yaw),
             vx * ca.sin(yaw) + vy * ca.cos(yaw),
-            vz,
-            wr,
-            wp,
-            wy,
-            zdot,
+            x[2:6],
+            x[6:10],
         )
+        qdd = eom(conf.q, conf.dq, Q, p)
+        # d/dt of the yaw-frame velocities: X'' and Y'' less the frame's rotation
+        xdot = ca.vertcat(qdd[0] + wy * vy, qdd[1] - wy * vx, qdd[2:14], positions_dot)
+        flat = _flat_road(road)
+        self.f_road = ca.Function(
+            "f_road", [x, u, p, road], [xdot], ["x", "u", "p", "road"], ["xdot"]
+        )
+        self.f = ca.Function("f", [x, u, p], [flat(xdot)], ["x", "u", "p"], ["xdot"])
         # implicit form for the NLP: the generalised accelerations a are given and Lagrange's
         # equations M(q) a + C(q, dq) - Q = 0 are returned as a residual (no symbolic solve)
         acc = ca.SX.sym("a", chassis.N_Q)
-        mass_terms = ca.Function("mass_terms", [s.q, s.dq, p_sym], [M, C])
-        M_v, C_v = mass_terms(qv, dqv, p_sym)
-        residual = ca.mtimes(M_v, acc) + C_v - ca.substitute(Q, road, ca.DM.zeros(8))
-        xdot_implicit = ca.vertcat(
-            acc[0] + wy * vy,
-            acc[1] - wy * vx,
-            acc[2:14],
-            xdot[14:],
-        )
+        M_v, C_v = mass_terms(conf.q, conf.dq, p)
+        residual = ca.mtimes(M_v, acc) + C_v - flat(Q)
+        xdot_implicit = ca.vertcat(acc[0] + wy * vy, acc[1] - wy * vx, acc[2:14], positions_dot)
         self.f_implicit = ca.Function(
             "f_implicit",
-            [x, u, p_sym, acc],
-            [ca.substitute(xdot_implicit, road, ca.DM.zeros(8)), residual],
+            [x, u, p, acc],
+            [flat(xdot_implicit), residual],
             ["x", "u", "p", "a"],
             ["xdot", "residual"],
         )
-        self.f_road = ca.Function(
-            "f_road", [x, u, p_sym, road], [xdot], ["x", "u", "p", "road"], ["xdot"]
+
+    def _load_functions(self, b: _Symbols, eom, ctx: _Context) -> None:
+        """``eom_from_loads``: the same chassis with the tire loads (6 x 4, :data:`LOAD_NAMES`)
+        and the wheel torques (4) given, for checks against a second derivation."""
+        loads = ca.SX.sym("loads", len(LOAD_NAMES), 4)
+        torque = ca.SX.sym("wheel_torque", 4)
+        given = [forces.TireLoad(*[loads[k, i] for k in range(len(LOAD_NAMES))]) for i in range(4)]
+        Q, _ = self._generalized_forces(ctx, given, [torque[i] for i in range(4)], [0.0] * 4)
+        self.eom_from_loads = ca.Function(
+            "eom_from_loads",
+            [b.x, b.u, b.p, loads, torque],
+            [_flat_road(b.road)(eom(b.conf.q, b.conf.dq, Q, b.p))],
+            ["x", "u", "p", "loads", "wheel_torque"],
+            ["qdd"],
         )
-        f = ca.Function(
-            "f",
-            [x, u, p_sym],
-            [ca.substitute(xdot, road, ca.DM.zeros(8))],
-            ["x", "u", "p"],
-            ["xdot"],
-        )
-        pe = m_s * g * Z + sum(m_u[i] * g * zu[i] for i in range(4)) + pe_springs + pe_arb
+
+    def _signal_functions(self, b: _Symbols, sig: dict, powers: dict, pe_elastic) -> None:
+        """``signals`` and ``signals_road``: the named outputs of :data:`SIGNAL_NAMES`."""
+        x, g, mass = b.x, self.vehicle.gravity, b.mass
+        pe = mass.sprung * g * x[16] + sum(mass.unsprung[i] * g * x[20 + i] for i in range(4))
         scalars = [
-            drag,
-            down_f,
-            down_r,
-            self._kinetic(qv, dqv, p_sym),
-            pe,
-            p_torque,
-            p_tire,
-            p_aero,
-            p_damper,
-            total_mass,
+            *sig.pop("_aero"),
+            self._kinetic(b.conf.q, b.conf.dq, b.p),
+            pe + pe_elastic,
+            powers["motor"],
+            powers["brake"],
+            powers["tire"],
+            powers["aero"],
+            powers["damper"],
+            mass.total,
         ]
         flat = ca.vertcat(*[ca.vertcat(*sig[k]) for k in _PER_CORNER], *scalars)
-        self.f = f
         self.signals_road = ca.Function(
-            "signals_road", [x, u, p_sym, road], [flat], ["x", "u", "p", "road"], ["signals"]
+            "signals_road", [x, b.u, b.p, b.road], [flat], ["x", "u", "p", "road"], ["signals"]
         )
         self.signals = ca.Function(
-            "signals",
-            [x, u, p_sym],
-            [ca.substitute(flat, road, ca.DM.zeros(8))],
-            ["x", "u", "p"],
-            ["signals"],
+            "signals", [x, b.u, b.p], [_flat_road(b.road)(flat)], ["x", "u", "p"], ["signals"]
         )
+        self._signal_index = {n: i for i, n in enumerate(SIGNAL_NAMES)}
+
+    def _design_functions(self, b: _Symbols) -> None:
+        """Functions of the parameters alone: masses and inertias, static loads, gear ratios,
+        brake balance; and the steering ratio of the kinematic table."""
+        p, q, mass = b.p, b.q, b.mass
         self._mass_props = ca.Function(
             "mass_props",
-            [p_sym],
-            [m_s, ca.vertcat(*q["body_inertia"]), ca.vertcat(*m_u), ca.vertcat(*spin), x_w, y_w],
+            [p],
+            [
+                mass.sprung,
+                ca.vertcat(*q["body_inertia"]),
+                ca.vertcat(*mass.unsprung),
+                ca.vertcat(*mass.spin),
+                ca.vertcat(*self._x_w),
+                ca.vertcat(*self._y_w),
+                ca.vertcat(*mass.rotor_inertia),
+            ],
             ["p"],
-            ["sprung_mass", "body_inertia", "unsprung_mass", "spin_inertia", "x_w", "y_w"],
+            [
+                "sprung_mass",
+                "body_inertia",
+                "unsprung_mass",
+                "spin_inertia",
+                "x_w",
+                "y_w",
+                "rotor_inertia",
+            ],
         )
-        self.eom = eom
-        # quantities needed by static equilibrium and tests (functions of p)
+        fz_static, z_static = self._static_loads
         self._static = ca.Function(
             "static",
-            [p_sym],
+            [p],
             [
                 ca.vertcat(*fz_static),
                 ca.vertcat(*z_static),
                 q["cog_height"],
-                total_mass,
-                m_s,
-                ca.vertcat(*m_u),
-                sum(m_pt),
+                mass.total,
+                mass.sprung,
+                ca.vertcat(*mass.unsprung),
+                sum(mass.powertrain),
             ],
         )
-        self._signal_index = {n: i for i, n in enumerate(SIGNAL_NAMES)}
-        self._gear = ca.Function("gear", [p_sym], [ca.vertcat(*[q["gear_ratio"][a] for a in ax])])
+        self._gear = ca.Function("gear", [p], [ca.vertcat(*[q["gear_ratio"][a] for a in AXLE])])
+        self._balance = ca.Function("balance", [p], [q["brake_balance"]])
         # steering ratio at the straight-ahead position: input angle per mean road-wheel angle
-        k = v.kinematics_front.road_wheel_steer
+        k = self.vehicle.kinematics_front.road_wheel_steer
         j0 = int(np.argmin(np.abs(np.asarray(k.jounce))))
         steer = np.asarray(k.steer)
         slope = np.gradient(np.asarray(k.values[j0]), steer)[int(np.argmin(np.abs(steer)))]
         self.steering_ratio = float(1.0 / slope) if slope else float("inf")
+
+    def _ride_height(self, q: dict, mass: _Masses) -> None:
+        """Design ride height: zero jounce at rest (the springs are preloaded for it)."""
+        g = self.vehicle.gravity
+        lf, lr = q["lf"], q["lr"]
+        wheelbase = lf + lr
+        share = [mass.sprung * g * lr / (2 * wheelbase)] * 2
+        share += [mass.sprung * g * lf / (2 * wheelbase)] * 2
+        fz_static = [share[i] + mass.unsprung[i] * g for i in range(4)]
+        z_static = [
+            self._vertical[i].unloaded_radius - fz_static[i] / self._vertical[i].stiffness
+            for i in range(4)
+        ]
+        self._preload = share
+        self._z_w0 = [z_static[i] - q["cog_height"] for i in range(4)]
+        self._static_loads = (fz_static, z_static)
+
+    def _context(self, b: _Symbols):
+        """Corner kinematics (eqs. 16-17, 41, 45-48), suspension and anti-roll forces (eqs.
+        39-44), gravity and aerodynamics (eq. 33) at the state: everything but the tire loads
+        and the wheel torques."""
+        conf, x, u, road, q, mass = b.conf, b.x, b.u, b.road, b.q, b.mass
+        s = conf.symbols
+        v = self.vehicle
+        opt = self.options
+        Z, roll, pitch = x[16], x[17], x[18]
+        vz, wr, wp = x[2], x[3], x[4]
+        zu, zdot = x[20:24], x[6:10]
+        sig: dict[str, list] = {k: [None] * 4 for k in _PER_CORNER}
+        Q = ca.SX.zeros(chassis.N_Q)
+        powers = {"damper": 0.0, "aero": 0.0}
+        pe = 0.0
+        jounce, deltas, inclination, radius = [], [], [], []
+        for i in range(4):
+            a = AXLE[i]
+            z_w = zu[i] - (Z + self._y_w[i] * roll - self._x_w[i] * pitch)  # eq. (16)
+            D = z_w - self._z_w0[i]
+            D_rate = zdot[i] - (vz + self._y_w[i] * wr - self._x_w[i] * wp)  # eq. (17)
+            jounce.append(D)
+            delta, gamma = corner.wheel_angles(self._tables[a], D, u[0], roll, left=i in (1, 3))
+            deltas.append(delta)
+            inclination.append(gamma)
+            radius.append(zu[i] - road[i])
+            sd = suspension.spring_damper(
+                self._preload[i],
+                q["motion_ratio"][a],
+                q["spring"][a],
+                q["damping"][a] * q["damping_scale"][a],
+                D,
+                D_rate,
+            )
+            pe += sd.energy
+            powers["damper"] += -sd.damper * D_rate
+            body_pt = chassis.body_point(s, self._x_w[i], self._y_w[i], 0.0)
+            wheel_pt = chassis.unsprung_point(s, i, self._x_w[i], self._y_w[i])
+            Q += conf.force(body_pt, ca.vertcat(0, 0, sd.force))
+            Q += conf.force(wheel_pt, ca.vertcat(0, 0, -sd.force))
+            sig["camber"][i] = gamma
+            sig["steer_angle"][i] = delta
+            sig["jounce"][i] = D
+            sig["suspension_force"][i] = sd.force
+        # anti-roll bars (eq. 44): F on the right wheel, -F on the left, reactions on the body
+        for a, (ri, li) in enumerate(((0, 1), (2, 3))):
+            stiffness = (v.antiroll_front, v.antiroll_rear)[a].stiffness
+            f_arb, energy = suspension.antiroll_force(
+                self._arb[a], q["arb_scale"][a], stiffness, jounce[ri], jounce[li]
+            )
+            pe += energy
+            for i, f_c in ((ri, f_arb), (li, -f_arb)):
+                body_pt = chassis.body_point(s, self._x_w[i], self._y_w[i], 0.0)
+                wheel_pt = chassis.unsprung_point(s, i, self._x_w[i], self._y_w[i])
+                Q += conf.force(wheel_pt, ca.vertcat(0, 0, f_c))
+                Q += conf.force(body_pt, ca.vertcat(0, 0, -f_c))
+                sig["antiroll_force"][i] = f_c
+        # gravity (its work is in the potential energy)
+        Q[2] += -mass.sprung * v.gravity
+        for i in range(4):
+            Q[6 + i] += -mass.unsprung[i] * v.gravity
+        # aerodynamics (eq. 33)
+        drag, down_f, down_r = aero.aero_forces(v.aero, x[0], opt.drag_speed_smoothing)
+        Q_aero = ca.SX.zeros(chassis.N_Q)
+        for point, force in (
+            (
+                chassis.body_point(s, 0.0, 0.0, v.aero.drag_height - q["cog_height"]),
+                ca.vertcat(-drag, 0, 0),
+            ),
+            (chassis.body_point(s, q["lf"], 0.0, 0.0), ca.vertcat(0, 0, -down_f)),
+            (chassis.body_point(s, -q["lr"], 0.0, 0.0), ca.vertcat(0, 0, -down_r)),
+        ):
+            Q_aero += conf.force(point, force)
+        powers["aero"] = ca.dot(Q_aero, conf.dq)
+        sig["_aero"] = [drag, down_f, down_r]
+        ctx = _Context(conf, self._x_w, self._y_w, deltas, inclination, radius, Q + Q_aero, powers)
+        return ctx, sig, pe
+
+    def _tire_loads(self, b: _Symbols, ctx: _Context):
+        """Normal loads, slips and Magic Formula forces of the four tires (eqs. 41-49)."""
+        conf, x, road = b.conf, b.x, b.road
+        opt = self.options
+        s = conf.symbols
+        zu, zdot, omega = x[20:24], x[6:10], x[10:14]
+        tire_of = (self.tires[0], self.tires[0], self.tires[1], self.tires[1])
+        sig = {k: [None] * 4 for k in ("slip_ratio", "slip_angle", "wheel_vx")}
+        loads = []
+        for i in range(4):
+            tv = self._vertical[i]
+            fz = corner.normal_load(tv, zu[i], zdot[i], road[i], road[4 + i], opt.fz_smoothing)
+            v_wc = conf.velocity(chassis.unsprung_point(s, i, ctx.x_w[i], ctx.y_w[i]))
+            r_eff = corner.rolling_radius(tv, fz, ctx.radius[i])
+            kappa, alpha, vxw = corner.slips(
+                v_wc[0], v_wc[1], ctx.delta[i], omega[i], r_eff, opt.slip_speed_floor
+            )
+            out = tire_of[i].function(
+                fz=fz, slip_ratio=kappa, slip_angle=alpha, camber=ctx.inclination[i], vx=vxw
+            )
+            loads.append(forces.TireLoad(out["Fx"], out["Fy"], fz, out["Mx"], out["My"], out["Mz"]))
+            sig["slip_ratio"][i] = kappa
+            sig["slip_angle"][i] = alpha
+            sig["wheel_vx"][i] = vxw
+        return loads, sig
+
+    def _wheel_torques(self, b: _Symbols):
+        """Motor torques (regeneration included) and friction-brake torques of the four wheels
+        (:mod:`fullmodel.brakes`); their sum drives each wheel."""
+        x, u, q, mass = b.x, b.u, b.q, b.mass
+        omega = x[10:14]
+        shares = brakes.axle_shares(q["brake_balance"])
+        physical = self.options.brakes == "physical"
+        sig = {
+            k: [None] * 4
+            for k in (
+                "motor_speed_rpm",
+                "motor_torque",
+                "motor_torque_limit",
+                "motor_speed_limit_rpm",
+                "brake_torque",
+            )
+        }
+        motor, friction_all = [], []
+        for i in range(4):
+            a = AXLE[i]
+            friction = (
+                brakes.friction_torque(
+                    shares[i], u[5], omega[i], self.options.brake_speed_smoothing
+                )
+                if physical
+                else 0.0
+            )
+            motor.append(u[1 + i])
+            friction_all.append(friction)
+            ig = q["gear_ratio"][a]
+            n_motor = omega[i] * ig / powertrain.RPM_TO_RAD_S
+            sig["motor_speed_rpm"][i] = n_motor
+            sig["motor_torque"][i] = u[1 + i] / ig
+            sig["motor_torque_limit"][i] = powertrain.motor_torque_limit(
+                n_motor, mass.motor_power_kw[i], q["base_speed_rpm"][a]
+            )
+            sig["motor_speed_limit_rpm"][i] = powertrain.motor_speed_limit(
+                q["base_speed_rpm"][a], q["cpsr"][a]
+            )
+            sig["brake_torque"][i] = friction
+        return motor, friction_all, sig
+
+    def _generalized_forces(self, ctx: _Context, loads, motor, friction):
+        """Q of the tire loads and of the motor and friction torques (where they act:
+        :mod:`fullmodel.forces`) added to the rest, and the power of each group of forces
+        (power = Q . dq, so the energy balance holds by construction of the same Q)."""
+        mode = self.options.reaction_torque
+        dq = ctx.conf.dq
+        Q = {name: ca.SX.zeros(chassis.N_Q) for name in ("tire", "motor", "brake")}
+        for i in range(4):
+            Q["tire"] += forces.tire_generalized_force(
+                ctx.conf, i, ctx.x_w[i], ctx.y_w[i], ctx.delta[i], ctx.radius[i], loads[i], mode
+            )
+            Q["motor"] += forces.wheel_torque_generalized_force(i, ctx.delta[i], motor[i])
+            Q["brake"] += forces.wheel_torque_generalized_force(i, ctx.delta[i], friction[i])
+        powers = {name: ca.dot(value, dq) for name, value in Q.items()}
+        return ctx.Q_other + Q["tire"] + Q["motor"] + Q["brake"], powers
+
+    def brake_balance(self, p):
+        """Front share of the friction brake torque for the parameter vector ``p``."""
+        return self._balance(p)
 
     def gear_ratio(self, corner: int, p):
         """Gear ratio i_g of ``corner`` (0..3) for the parameter vector ``p``."""

@@ -36,6 +36,7 @@ __all__ = [
     "gearbox_mass",
     "corner_powertrain_mass",
     "powertrain_mass",
+    "rotor_inertia",
 ]
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
@@ -93,3 +94,18 @@ def powertrain_mass(vehicle) -> float:
         pt.power_rear_kw / 2, pt.rear.base_speed_rpm, pt.rear.gear_ratio, pt.components
     )
     return float(2 * front + 2 * rear)
+
+
+def rotor_inertia(power_kw, base_speed_rpm, components):
+    """Rotor inertia J_d of one motor [kg m^2], from its size: J_d = c_J m_d^(5/3).
+
+    Scaling law: under geometric similarity (every length of the machine scaled by one
+    factor, as when a design is sized up for more torque at the same tangential stress;
+    Pyrhoenen, Jokinen, Hrabovcova, *Design of Rotating Electrical Machines*, Wiley, sec. 6.1:
+    torque ~ rotor volume D^2 L), a rotor's mass goes as r^3 and its inertia as m r^2, so
+    J ~ m^(5/3). The motor mass m_d is that of eq. (58) (:func:`motor_mass`), so base speed and
+    power carry their inertia cost, reflected to the wheel through i_g^2 (eq. 28); the
+    coefficient c_J (``components.rotor_inertia_coefficient``) is the preset's.
+    """
+    m_d = motor_mass(power_kw, base_speed_rpm, components.motor_mass_factor)
+    return components.rotor_inertia_coefficient * m_d ** (5.0 / 3.0)

@@ -5,7 +5,9 @@ Manoeuvres (paper section III-F, Fig. 7, and the usual vehicle-dynamics tests):
 ``step_steer``      steering step at constant speed (speed held by a proportional torque loop)
 ``swept_sine``      sinusoidal steering whose frequency sweeps linearly, constant speed
 ``acceleration``    straight line, full motor torque envelope on all four wheels
-``braking``         straight line, constant brake torque front and rear
+``braking``         straight line, a constant friction-brake demand split by the brake balance,
+                    optionally with regeneration by the motors (``ideal`` brakes: the same
+                    torques as wheel torques)
 ``constant_radius`` steady cornering on a circle: yaw-rate feedback steering, speed held
 
 Each is a :class:`Maneuver`: control laws written as CasADi expressions of time and state, so
@@ -22,6 +24,7 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
+from fullmodel.brakes import axle_shares
 from fullmodel.errors import UnknownNameError, VehicleError, close_matches_hint
 from fullmodel.model import CONTROL_NAMES, CORNERS, N_X, SIGNAL_NAMES, STATE_NAMES, VehicleModel
 from fullmodel.powertrain import RPM_TO_RAD_S
@@ -35,6 +38,8 @@ __all__ = [
 ]
 
 _IX = {n: i for i, n in enumerate(STATE_NAMES)}
+# powers integrated as work quadratures (``energy=True``): columns work_motor, work_brake, ...
+_WORK_SIGNALS = ("power_motor", "power_brake", "power_tire", "power_aero", "power_damper")
 
 
 @dataclass(frozen=True)
@@ -151,9 +156,9 @@ def _keyed(factory):
 
 
 def _speed_hold(model: VehicleModel, x, target: float, gain: float = 400.0):
-    """Wheel torque of a proportional speed loop, split by axle like the static loads."""
+    """Motor torques of a proportional speed loop (equal at the four wheels) and no brake."""
     err = target - x[_IX["vx"]]
-    return [gain * err] * 4
+    return [gain * err] * 4 + [0.0]
 
 
 def _smooth_step(t, t0: float, rise: float):
@@ -221,7 +226,7 @@ def acceleration(
             slip = sig[SIGNAL_NAMES.index(f"slip_ratio_{c}")]
             grip = 0.5 * (1 - ca.tanh((slip - slip_target) / 0.01))
             torques.append(limit * model.gear_ratio(i, p) * ramp * grip)
-        return [0.0] + torques
+        return [0.0] + torques + [0.0]
 
     return Maneuver(
         "acceleration", duration, speed, controls, "full-power straight-line acceleration"
@@ -232,15 +237,38 @@ def acceleration(
 def braking(
     *,
     speed: float = 50.0,
-    torque_front: float = 700.0,
-    torque_rear: float = 450.0,
+    brake_torque: float = 2300.0,
+    regen: float = 0.0,
     duration: float = 2.5,
 ) -> Maneuver:
-    """Constant brake torque [N m per wheel] front and rear, ramped in over 0.1 s."""
+    """Straight-line braking: a friction-brake demand ``brake_torque`` [N m, all four wheels]
+    ramped in over 0.1 s, split by the vehicle's brake balance; ``regen`` in [0, 1] adds that
+    fraction of each motor's envelope as regenerative torque, scaled down (smoothly) so that the
+    four motors never send more than the battery's charge power back. With ideal brakes
+    (``ModelOptions(brakes="ideal")``) the same friction torques are given as wheel torques."""
 
     def controls(t, x, model, p):
         ramp = _smooth_step(t, 0.1, 0.1)
-        return [0.0] + [-torque_front * ramp] * 2 + [-torque_rear * ramp] * 2
+        shares = axle_shares(model.brake_balance(p))
+        if model.options.brakes == "ideal":
+            return [0.0] + [-share * brake_torque * ramp for share in shares] + [0.0]
+        torques = [0.0] * 4
+        if regen > 0:
+            sig = model.signals(x, ca.DM.zeros(len(CONTROL_NAMES)), p)
+            want = []
+            for i, c in enumerate(CORNERS):
+                limit = sig[SIGNAL_NAMES.index(f"motor_torque_limit_{c}")]
+                # regeneration fades out below ~1.5 m/s (5 rad/s of wheel speed), as blended
+                # brake systems do: at standstill a motor torque would spin the wheel backwards
+                fade = ca.tanh(x[_IX[f"omega_{c}"]] / 5.0)
+                want.append(regen * limit * model.gear_ratio(i, p) * ramp * fade)
+            power = sum(want[i] * x[_IX[f"omega_{c}"]] for i, c in enumerate(CORNERS))
+            p_charge = 1000.0 * model.vehicle.powertrain.charge_power_kw
+            # smooth min(1, P_charge / power) over 1% of the charge power
+            d = power - p_charge
+            capped = p_charge + 0.5 * (d + ca.sqrt(d * d + (0.01 * p_charge) ** 2))
+            torques = [-w * p_charge / capped for w in want]
+        return [0.0] + torques + [brake_torque * ramp]
 
     return Maneuver("braking", duration, speed, controls, "straight-line braking")
 
@@ -315,6 +343,21 @@ def _as_model(vehicle_or_model) -> VehicleModel:
     )
 
 
+def _regen_power(x, u, sig):
+    """Power the motors send back to the battery [W] (>= 0): the negative part of each motor's
+    power T_i (omega_i - Omega . e_a) (the same relative spin as the model's power_motor)."""
+    total = 0.0
+    for i, c in enumerate(CORNERS):
+        delta = sig[SIGNAL_NAMES.index(f"steer_angle_{c}")]
+        rel = (
+            x[_IX[f"omega_{c}"]]
+            + ca.sin(delta) * x[_IX["roll_rate"]]
+            - ca.cos(delta) * x[_IX["pitch_rate"]]
+        )
+        total += ca.fmax(-u[1 + i] * rel, 0.0)
+    return total
+
+
 def _build_integrator(model, maneuver, grid, *, rtol, atol, energy):
     """CVODES integrator of the closed-loop manoeuvre over ``grid`` with p as its parameter,
     and the Function that recomputes controls and signals on the grid."""
@@ -331,8 +374,8 @@ def _build_integrator(model, maneuver, grid, *, rtol, atol, energy):
         sig = model.signals_road(x, u, p, road)
     ode = {"x": ca.vertcat(x, t), "p": p, "ode": ca.vertcat(xdot, 1)}
     if energy:
-        names = ("power_torque", "power_tire", "power_aero", "power_damper")
-        ode["quad"] = ca.vertcat(*[sig[SIGNAL_NAMES.index(n)] for n in names])
+        works = [sig[SIGNAL_NAMES.index(n)] for n in _WORK_SIGNALS]
+        ode["quad"] = ca.vertcat(*works, _regen_power(x, u, sig))
     options = {"reltol": rtol, "abstol": atol, "max_num_steps": 200000}
     integ = ca.integrator("sim", "cvodes", ode, 0.0, grid, options)
     return integ, ca.Function("out", [x, t, p], [u, sig])
@@ -354,9 +397,11 @@ def simulate(
 
     Columns: ``t``, every state of :data:`~fullmodel.model.STATE_NAMES`, the controls, and every
     signal of :data:`~fullmodel.model.SIGNAL_NAMES` (tire forces and moments, normal loads,
-    slips, motor speed and torque, energies and powers). With ``energy=True`` the work of wheel
-    torques, tire forces, aerodynamic forces and dampers is integrated as quadratures
-    (columns ``work_*``) for energy-balance checks.
+    slips, motor speed and torque, energies and powers). With ``energy=True`` the work of the
+    motors, the friction brakes, the tire forces, the aerodynamic forces and the dampers is
+    integrated as quadratures (columns ``work_motor``, ``work_brake``, ``work_tire``,
+    ``work_aero``, ``work_damper``) for energy-balance checks, and the regenerated energy
+    (the motors' negative work) as ``work_regen``.
     """
     model = _as_model(vehicle_or_model)
     if isinstance(maneuver, str):
@@ -406,9 +451,10 @@ def simulate(
     data.update({n: S[:, i] for i, n in enumerate(SIGNAL_NAMES)})
     if energy:
         Qd = np.asarray(res["qf"]).T
-        Qd = np.vstack([np.zeros(4), Qd]) if Qd.shape[0] == len(grid) - 1 else Qd
-        for i, n in enumerate(("work_torque", "work_tire", "work_aero", "work_damper")):
-            data[n] = Qd[:, i]
+        Qd = np.vstack([np.zeros(Qd.shape[1]), Qd]) if Qd.shape[0] == len(grid) - 1 else Qd
+        for i, n in enumerate(_WORK_SIGNALS):
+            data["work_" + n.removeprefix("power_")] = Qd[:, i]
+        data["work_regen"] = Qd[:, len(_WORK_SIGNALS)]
     df = pd.DataFrame(data)
     df.attrs["maneuver"] = maneuver.name
     df.attrs["rpm_per_rad_s"] = 1.0 / RPM_TO_RAD_S

@@ -8,7 +8,7 @@ import pytest
 
 import fullmodel as fm
 from fullmodel.errors import UnknownNameError, VehicleError
-from fullmodel.model import STATE_NAMES
+from fullmodel.model import STATE_NAMES, ModelOptions
 from fullmodel.simulation import bump, step_steer
 from fullmodel.vehicle import KinematicTable
 
@@ -53,34 +53,105 @@ def test_at_speed_the_loads_grow_by_the_downforce(model):
     assert fast.ride_height < rest.ride_height
 
 
-def test_lagrange_and_newton_euler_give_the_same_accelerations(model):
-    rng = np.random.default_rng(11)
+def _random_state(model, rng):
+    x = model.design_state(30.0)
+    x[:6] += rng.normal(0, [5.0, 1.0, 0.2, 0.5, 0.5, 0.5])
+    x[6:10] += rng.normal(0, 0.3, 4)
+    x[10:14] *= 1 + rng.normal(0, 0.05, 4)
+    x[16] += rng.normal(0, 0.01)
+    x[17:19] += rng.normal(0, 0.03, 2)
+    x[19] = rng.uniform(-3, 3)
+    x[20:24] += rng.normal(0, 0.01, 4)
+    return x
+
+
+def _newton_euler(model, x, u, loads, torque):
+    """The accelerations of tests/ne_reference.py for the model's state and given loads."""
+    car = model.vehicle
+    sig = np.asarray(model.signals(x, u, model.p0)).ravel()
+
+    def per_corner(name):
+        return np.array([model.signal(sig, f"{name}_{c}") for c in CORNERS])
+
+    signals = dict(
+        delta=per_corner("steer_angle"),
+        f_bs=per_corner("suspension_force"),
+        f_arb=per_corner("antiroll_force"),
+        drag=model.signal(sig, "drag"),
+        down_front=model.signal(sig, "downforce_front"),
+        down_rear=model.signal(sig, "downforce_rear"),
+    )
     props = {k: np.asarray(v) for k, v in model._mass_props(p=model.p0).items()}
+    geometry = dict(
+        lf=car.geometry.cog_to_front_axle,
+        lr=car.geometry.cog_to_rear_axle,
+        cog_height=car.geometry.cog_height,
+        drag_height=car.aero.drag_height,
+    )
+    return ne_reference.accelerations(x, loads, torque, signals, props, geometry, car.gravity)
+
+
+def _random_loads(rng):
+    """Tire loads of a car at the limit (Fz near the static loads, |Fx|, |Fy| up to ~1.5 Fz,
+    moments of a few tens of N m) and wheel torques of +-500 N m."""
+    loads = np.vstack(
+        [
+            rng.normal(0, 1500.0, (2, 4)),
+            rng.normal(1600.0, 200.0, (1, 4)),
+            rng.normal(0, 50.0, (3, 4)),
+        ]
+    )
+    return loads, rng.normal(0, 500.0, 4)
+
+
+@pytest.mark.parametrize("mounting", ["on-board", "in-wheel"])
+def test_lagrange_agrees_with_newton_euler_from_free_body_diagrams(car, mounting):
+    """The Lagrangian with the tire loads and wheel torques given agrees with a Newton-Euler
+    derivation from free-body diagrams (tire force at the contact patch, joint forces between
+    carrier and body: tests/ne_reference.py) at random states, steering inputs, loads and
+    torques. 1e-9: both are exact linear solves of the same mechanics (measured ~4e-16)."""
+    model = fm.VehicleModel(fm.apply_design(car, {"mounting": mounting}))
+    rng = np.random.default_rng(11)
     for _ in range(5):
-        q = np.concatenate(
-            [
-                rng.normal(0, 10, 2),
-                [0.28 + rng.normal(0, 0.01)],
-                rng.normal(0, 0.03, 2),
-                rng.uniform(-3, 3, 1),
-                0.28 + rng.normal(0, 0.01, 4),
-                rng.normal(0, 5, 4),
-            ]
-        )
-        dq = np.concatenate(
-            [
-                rng.normal(0, 20, 3),
-                rng.normal(0, 0.5, 3),
-                rng.normal(0, 0.3, 4),
-                rng.normal(60, 10, 4),
-            ]
-        )
-        Q = rng.normal(0, 2000, 14)
-        lagrange = np.asarray(model.eom(q, dq, Q, model.p0)).ravel()
-        newton_euler = ne_reference.accelerations(q, dq, Q, props)
+        x = _random_state(model, rng)
+        u = np.concatenate([[rng.uniform(-1.5, 1.5)], rng.normal(0, 300, 4), [0.0]])
+        loads, torque = _random_loads(rng)
+        lagrange = np.asarray(model.eom_from_loads(x, u, model.p0, loads, torque)).ravel()
+        newton_euler = _newton_euler(model, x, u, loads, torque)
         np.testing.assert_allclose(
             lagrange, newton_euler, rtol=1e-9, atol=1e-9 * np.abs(newton_euler).max()
         )
+
+
+def test_newton_euler_detects_the_printed_eq35(car):
+    """The paper's printed eq. (35) puts the tire forces on the body at ground level and adds
+    the drive torque's reaction besides, so the tire's moment about the wheel centre is
+    counted twice. The free-body check sees it: in steady braking (every tire at Fx = -1500 N,
+    wheel torques Fx r so the wheels do not spin up) its body pitch acceleration exceeds the
+    free-body one by exactly the twice-counted sum |Fx| r / J_yy (1e-4: the unsprung masses'
+    share of the pitch inertia, measured 1e-5), and at random states the two disagree by 2-9e-3
+    of the largest acceleration, 1e6 times the physical form's tolerance."""
+    model = fm.VehicleModel(car, options=ModelOptions(reaction_torque="paper-eq35"))
+    eq = fm.static_equilibrium(model, 30.0)
+    x, u = eq.state.copy(), np.zeros(6)
+    radius = x[20:24]
+    loads = np.zeros((6, 4))
+    loads[0], loads[2] = -1500.0, eq.fz
+    torque = -1500.0 * radius
+    printed = np.asarray(model.eom_from_loads(x, u, model.p0, loads, torque)).ravel()
+    free_body = _newton_euler(model, x, u, loads, torque)
+    j_yy = float(model._mass_props(p=model.p0)["body_inertia"][1])
+    twice_counted = float(np.sum(1500.0 * radius)) / j_yy
+    assert printed[4] - free_body[4] == pytest.approx(twice_counted, rel=1e-4)
+    assert printed[4] == pytest.approx(2 * free_body[4], rel=0.05)  # about double
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        x = _random_state(model, rng)
+        u = np.concatenate([[rng.uniform(-1.5, 1.5)], rng.normal(0, 300, 4), [0.0]])
+        loads, torque = _random_loads(rng)
+        printed = np.asarray(model.eom_from_loads(x, u, model.p0, loads, torque)).ravel()
+        newton_euler = _newton_euler(model, x, u, loads, torque)
+        assert np.abs(printed - newton_euler).max() > 1e-3 * np.abs(newton_euler).max()
 
 
 def test_design_parameters_match_apply_design(car):
@@ -91,6 +162,7 @@ def test_design_parameters_match_apply_design(car):
         "gear_ratio",
         "unsprung_mass_front",
         "power_rear_kw",
+        "brake_balance",
     ]
     values = {
         "cog_to_front_axle": 1.40,
@@ -99,6 +171,7 @@ def test_design_parameters_match_apply_design(car):
         "gear_ratio": 9.1,
         "unsprung_mass_front": 17.0,
         "power_rear_kw": 110.0,
+        "brake_balance": 0.66,
     }
     free = fm.VehicleModel(car, names)
     fixed = fm.VehicleModel(fm.apply_design(car, values))
@@ -108,7 +181,7 @@ def test_design_parameters_match_apply_design(car):
     x[STATE_NAMES.index("yaw_rate")] = 0.3
     x[STATE_NAMES.index("roll")] = 0.01
     x[STATE_NAMES.index("omega_fr")] *= 1.03
-    u = np.array([0.3, 200.0, 150.0, 300.0, 250.0]) + rng.normal(0, 1, 5)
+    u = np.array([0.3, 200.0, 150.0, 300.0, 250.0, 900.0]) + rng.normal(0, 1, 6)
     a = np.asarray(free.f(x, u, free.params(values))).ravel()
     b = np.asarray(fixed.f(x, u, fixed.p0)).ravel()
     np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
@@ -137,7 +210,7 @@ def test_linear_range_yaw_gain_matches_single_track_model(car, model):
     df = fm.simulate(model, step_steer(speed=speed, steer=steer, duration=4.0))
     r_sim = df.yaw_rate.iloc[-1]
     eq = fm.static_equilibrium(model, speed=speed)
-    sig = np.asarray(model.signals(eq.state, np.zeros(5), model.p0)).ravel()
+    sig = np.asarray(model.signals(eq.state, np.zeros(6), model.p0)).ravel()
     camber = [model.signal(sig, f"camber_{c}") for c in CORNERS]
     tires = model.tires
     k = [
@@ -161,8 +234,8 @@ def test_linear_range_yaw_gain_matches_single_track_model(car, model):
 def test_energy_balance_over_a_manoeuvre(model):
     df = fm.simulate(model, "swept_sine", energy=True, duration=4.0, rtol=1e-8, atol=1e-8)
     energy = df.kinetic_energy + df.potential_energy
-    work = df.work_torque + df.work_tire + df.work_aero + df.work_damper
-    flows = np.abs(df.work_torque).max() + np.abs(df.work_tire).max() + np.abs(df.work_aero).max()
+    work = df.work_motor + df.work_brake + df.work_tire + df.work_aero + df.work_damper
+    flows = np.abs(df.work_motor).max() + np.abs(df.work_tire).max() + np.abs(df.work_aero).max()
     residual = (energy - energy.iloc[0]) - work
     assert flows > 1e4  # J: the balance is tested on real energy flows
     assert np.abs(residual).max() < 1e-5 * flows  # CVODES tolerances 1e-8

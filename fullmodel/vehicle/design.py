@@ -1,11 +1,12 @@
 """The design-variable catalogue and the one function that applies a design to a vehicle.
 
 The catalogue holds the 14 design parameters of the paper's eq. (70), the uniform-motor
-parameters of eq. (67), the unsprung masses and rotational inertia of Tables III-IV and the
-powertrain mounting. Each entry has the paper's symbol, a unit, the default of the
-``yu2018-f3-electric`` preset and typical bounds with a linear or log scale. Bounds are those
-of a design search, not validity limits: :func:`apply_design` accepts any physically valid
-value and the vehicle dataclasses reject the invalid ones.
+parameters of eq. (67), the unsprung masses and rotational inertia of Tables III-IV, the
+powertrain mounting and, beyond the paper, the friction brake balance. Each entry has the
+paper's symbol, a unit, the default of the ``yu2018-f3-electric`` preset and typical bounds
+with a linear or log scale. Bounds are those of a design search, not validity limits:
+:func:`apply_design` accepts any physically valid value and the vehicle dataclasses reject the
+invalid ones.
 """
 
 from __future__ import annotations
@@ -415,6 +416,20 @@ _ENTRIES = [
         "Table IV",
         "spin inertia of each of the four wheels",
         _wheel_inertia(),
+    ),
+    # not in the paper: the friction brakes' front/rear balance, the first set-up sweep of a
+    # race engineer (the paper's wheel torques are ideal brakes)
+    _var(
+        "brake_balance",
+        "b_f",
+        "-",
+        0.58,
+        0.45,
+        0.75,
+        "linear",
+        "chicane (brakes)",
+        "front share of the friction brake torque (equal left and right on an axle)",
+        _member("brakes", "balance"),
     ),
     # section V: mounting of the propulsion system
     _var(

@@ -28,6 +28,7 @@ __all__ = [
     "AxlePowertrain",
     "Powertrain",
     "AxleTires",
+    "Brakes",
     "Vehicle",
 ]
 
@@ -197,12 +198,16 @@ class Aerodynamics:
 
 @dataclass(frozen=True, kw_only=True)
 class MotorAndGearbox:
-    """Mass-model constants of eq. (58) shared by all motors and gearboxes (Table I).
+    """Mass-model constants of eq. (58) shared by all motors and gearboxes (Table I), and the
+    rotor-inertia law.
 
     motor_mass_factor rho_m; gear_fill_factor psi; gear_density rho_g; surface_durability K;
     gearbox_mass_correction rho_gc, as printed in Table I; gearbox_mass_coefficient c_g
     [kg/(N m)], the group 500 psi rho_gc rho_g pi / K that reproduces Table II (the printed
-    rho_g and K do not; see :mod:`fullmodel.powertrain` for the unit reading).
+    rho_g and K do not; see :mod:`fullmodel.powertrain` for the unit reading);
+    rotor_inertia_coefficient c_J [kg m^2 / kg^(5/3)]: the rotor inertia of a motor of mass
+    m_d is J_d = c_J m_d^(5/3) (geometric similarity, see
+    :func:`fullmodel.powertrain.rotor_inertia`).
     """
 
     motor_mass_factor: float
@@ -211,6 +216,7 @@ class MotorAndGearbox:
     surface_durability: float
     gearbox_mass_correction: float
     gearbox_mass_coefficient: float
+    rotor_inertia_coefficient: float
 
     def __post_init__(self):
         _check_positive(self, *(f.name for f in fields(self)))
@@ -221,17 +227,17 @@ class AxlePowertrain:
     """The motor pair of one axle, one motor and single-speed gearbox per wheel (eqs. 9-11).
 
     base_speed_rpm n_b [rpm]; cpsr beta, the constant-power speed ratio (N_max = n_b beta);
-    gear_ratio i_g [-]; motor_inertia J_d of one rotor [kg m^2], reflected to the wheel through
-    i_g**2 (eq. 28).
+    gear_ratio i_g [-]. The rotor inertia J_d is not a field: it follows the motor's size
+    through the mass model (:func:`fullmodel.powertrain.rotor_inertia`) and is reflected to the
+    wheel through i_g**2 (eq. 28).
     """
 
     base_speed_rpm: float
     cpsr: float
     gear_ratio: float
-    motor_inertia: float
 
     def __post_init__(self):
-        _check_positive(self, "base_speed_rpm", "cpsr", "gear_ratio", "motor_inertia")
+        _check_positive(self, "base_speed_rpm", "cpsr", "gear_ratio")
         if self.cpsr < 1.0:
             raise VehicleError(
                 f"AxlePowertrain.cpsr = {self.cpsr!r}: the constant-power speed ratio must be >= 1"
@@ -245,7 +251,9 @@ class Powertrain:
     total_power_kw: P_max shared by the four motors [kW]; power_rear_kw: P_r, the rear pair's
     share (eq. 68: P_f = P_max - P_r) [kW]; front/rear: the motor pairs; mounting:
     ``"on-board"`` (motor and gearbox in the sprung mass) or ``"in-wheel"`` (in the unsprung
-    mass and its inertia); components: the mass-model constants.
+    mass and its inertia); components: the mass-model constants; charge_power_kw: the most
+    power the battery may take back [kW], which bounds the motors' regenerative (negative)
+    power in sum.
     """
 
     total_power_kw: float
@@ -254,9 +262,11 @@ class Powertrain:
     rear: AxlePowertrain
     mounting: str
     components: MotorAndGearbox
+    charge_power_kw: float
 
     def __post_init__(self):
         _check_positive(self, "total_power_kw")
+        _check_positive(self, "charge_power_kw", allow_zero=True)
         if not 0.0 < self.power_rear_kw < self.total_power_kw:
             raise VehicleError(
                 f"Powertrain.power_rear_kw = {self.power_rear_kw!r} kW: must lie strictly between "
@@ -270,6 +280,28 @@ class Powertrain:
     @property
     def power_front_kw(self) -> float:
         return self.total_power_kw - self.power_rear_kw
+
+
+@dataclass(frozen=True, kw_only=True)
+class Brakes:
+    """Hydraulic friction brakes: one pedal, a fixed front/rear balance, equal left and right.
+
+    balance: front share of the friction brake torque [-] (0..1); the front wheels each take
+    balance / 2 of the demand, the rear wheels (1 - balance) / 2. max_torque_front,
+    max_torque_rear: the most friction torque an axle's two brakes can give together [N m].
+    """
+
+    balance: float
+    max_torque_front: float
+    max_torque_rear: float
+
+    def __post_init__(self):
+        _check_positive(self, "max_torque_front", "max_torque_rear")
+        if not (math.isfinite(self.balance) and 0.0 < self.balance < 1.0):
+            raise VehicleError(
+                f"Brakes.balance = {self.balance!r}: the front share must lie strictly between "
+                "0 and 1"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -295,6 +327,7 @@ class Vehicle:
     kinematics_rear: AxleKinematics
     aero: Aerodynamics
     powertrain: Powertrain
+    brakes: Brakes
     tires: AxleTires
     sources: dict = field(default_factory=dict, compare=False, repr=False)
     gravity: float = 9.81

@@ -21,6 +21,7 @@ from fullmodel.vehicle.parameters import (
     AxlePowertrain,
     AxleSuspension,
     AxleTires,
+    Brakes,
     Geometry,
     KinematicTable,
     MassProperties,
@@ -43,6 +44,7 @@ _SECTIONS = {
     "antiroll.front": (AntiRollBar, "antiroll_front"),
     "antiroll.rear": (AntiRollBar, "antiroll_rear"),
     "aero": (Aerodynamics, "aero"),
+    "brakes": (Brakes, "brakes"),
 }
 _KINEMATIC_GAINS = (
     "static_camber",
@@ -209,6 +211,7 @@ def load_vehicle(name_or_path: str | Path = "yu2018-f3-electric") -> Vehicle:
             total_power_kw=r.leaf("powertrain", "total_power_kw"),
             power_rear_kw=r.leaf("powertrain", "power_rear_kw"),
             mounting=r.leaf("powertrain", "mounting"),
+            charge_power_kw=r.leaf("powertrain", "charge_power_kw"),
             components=components,
             **axles,
         )
