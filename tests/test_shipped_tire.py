@@ -22,7 +22,8 @@ def slick():
 def test_peak_friction_and_its_load_sensitivity(slick):
     alpha = np.linspace(0.0, 0.4, 40001)
     kappa = np.linspace(0.0, 0.4, 40001)
-    for load, mu_y, mu_x in ((0.5, 1.925, 2.0), (1.0, 1.75, 1.85), (1.5, 1.575, 1.70)):
+    # the header's targets: mu = PD*1 + PD*2 dfz, 10% per 50% of load either way
+    for load, mu_y, mu_x in ((0.5, 1.782, 1.870), (1.0, 1.62, 1.70), (1.5, 1.458, 1.530)):
         fz = load * slick.fnomin
         fy = slick.evaluate(fz=fz, slip_angle=alpha, vx=20.0)["Fy"]
         fx = slick.evaluate(fz=fz, slip_ratio=kappa, vx=20.0)["Fx"]
@@ -37,8 +38,8 @@ def test_peak_slip_and_stiffness_at_nominal_load(slick):
     kappa = np.linspace(0.0, 0.4, 4001)
     fy = slick.evaluate(fz=fz, slip_angle=alpha, vx=20.0)["Fy"]
     fx = slick.evaluate(fz=fz, slip_ratio=kappa, vx=20.0)["Fx"]
-    assert alpha[np.argmin(fy)] == pytest.approx(0.127, abs=2e-3)
-    assert kappa[np.argmax(fx)] == pytest.approx(0.115, abs=2e-3)
+    assert alpha[np.argmin(fy)] == pytest.approx(0.117, abs=2e-3)
+    assert kappa[np.argmax(fx)] == pytest.approx(0.106, abs=2e-3)
     out = slick.evaluate(fz=fz, vx=20.0)
     assert out["Kya"] / fz == pytest.approx(-35.0, rel=1e-6)
     assert out["Kxk"] / fz == pytest.approx(40.0, rel=1e-12)
