@@ -2,10 +2,20 @@
 
 Sources: CSV files in the TUMFTM racetrack-database format (``# x_m,y_m,w_tr_right_m,
 w_tr_left_m``, closed circuits stored without repeating the first point) or plain ``x,y`` or
-``x,y,width`` CSV; and the built-in tracks of :data:`BUILTIN_TRACKS`, designed by the project:
+``x,y,width`` CSV; and the built-in tracks of :data:`BUILTIN_TRACKS`. Four real circuits from
+TUMFTM/racetrack-database (LGPL-3.0; map data (c) OpenStreetMap contributors; the files ship
+unchanged in ``fullmodel/data/tracks`` with their licence note):
 
-``chicane-circuit``   3.6 km closed circuit with slow, medium and fast corners (the default)
-``chicane-short``     a 0.5 km closed loop for tests
+``norisring``         Norisring, 2.3 km
+``catalunya``         Circuit de Barcelona-Catalunya, 4.65 km
+``monza``             Monza, 5.8 km
+``nuerburgring``      Nuerburgring GP circuit, 5.1 km (the circuit of the paper, section IV-D;
+                      the paper's exact layout and its 88 s lap are not known)
+
+and tracks designed by the project:
+
+``chicane-circuit``   3.6 km closed circuit with slow, medium and fast corners
+``chicane-short``     a 0.5 km closed loop for tests and the demo
 ``skidpad``           a circle, radius 25 m (``skidpad:R`` for radius R in metres)
 ``straight``          an open straight of 500 m (``straight:L`` for length L)
 
@@ -18,7 +28,8 @@ left and right edges [m].
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +37,14 @@ from scipy import interpolate
 
 from fullmodel.errors import ChicaneError, UnknownNameError, close_matches_hint
 
-__all__ = ["Track", "TrackError", "load_track", "BUILTIN_TRACKS", "track_from_points"]
+__all__ = [
+    "Track",
+    "TrackError",
+    "load_track",
+    "BUILTIN_TRACKS",
+    "CIRCUIT_FILES",
+    "track_from_points",
+]
 
 
 class TrackError(ChicaneError, ValueError):
@@ -429,7 +447,13 @@ _SHORT = [
 ]
 
 
-def _builtin(name: str, arg: float | None, spacing: float) -> Track:
+def _builtin(name: str, arg: float | None, spacing: float, smoothing: float) -> Track:
+    if name in CIRCUIT_FILES:
+        path = Path(str(resources.files("fullmodel") / "data" / "tracks" / CIRCUIT_FILES[name]))
+        track = _load_csv(path, closed=True, smoothing=smoothing, spacing=spacing)
+        return replace(
+            track, name=name, source=f"built-in ({path.name}, TUMFTM/racetrack-database)"
+        )
     if name == "chicane-circuit":
         x, y = _closed_circuit(_CIRCUIT, free=(0, 2))
         w = np.full(len(x), 6.0)
@@ -481,11 +505,18 @@ def _builtin(name: str, arg: float | None, spacing: float) -> Track:
     raise AssertionError(name)
 
 
-BUILTIN_TRACKS = ("chicane-circuit", "chicane-short", "skidpad", "straight")
+# built-in real circuits: name -> file in fullmodel/data/tracks (TUMFTM format)
+CIRCUIT_FILES = {
+    "norisring": "Norisring.csv",
+    "catalunya": "Catalunya.csv",
+    "monza": "Monza.csv",
+    "nuerburgring": "Nuerburgring.csv",
+}
+BUILTIN_TRACKS = (*CIRCUIT_FILES, "chicane-circuit", "chicane-short", "skidpad", "straight")
 
 
 def load_track(
-    name_or_path: str | Path = "chicane-circuit",
+    name_or_path: str | Path = "nuerburgring",
     *,
     closed: bool | None = None,
     smoothing: float = 0.3,
@@ -501,7 +532,7 @@ def load_track(
                 value = float(arg)
             except ValueError:
                 raise TrackError(f"track {text!r}: {arg!r} is not a number") from None
-        return _builtin(base, value, spacing)
+        return _builtin(base, value, spacing, smoothing)
     path = Path(text)
     if path.suffix.lower() in (".csv", ".txt") or path.exists():
         return _load_csv(path, closed=closed, smoothing=smoothing, spacing=spacing)

@@ -116,3 +116,28 @@ def test_unknown_track_name_lists_the_builtins():
         load_track("chicane-circiut")
     with pytest.raises(TrackError, match="not a number"):
         load_track("skidpad:big")
+
+
+def test_built_in_circuits_are_the_tumftm_files_unchanged():
+    """The four shipped circuits are byte-identical to TUMFTM/racetrack-database (the SHA-256
+    of the licence note) and load as closed tracks of the stated lengths (+-1%)."""
+    import hashlib
+    import re
+    from importlib import resources
+    from pathlib import Path
+
+    from fullmodel.track import CIRCUIT_FILES
+
+    folder = Path(str(resources.files("fullmodel") / "data" / "tracks"))
+    note = (folder / "LICENSE_NOTE.txt").read_text()
+    assert "LGPL-3.0" in note and "OpenStreetMap contributors" in note
+    sums = dict((name, digest) for digest, name in re.findall(r"([0-9a-f]{64})\s+(\S+\.csv)", note))
+    lengths = {"norisring": 2296.0, "catalunya": 4650.0, "monza": 5790.0, "nuerburgring": 5144.0}
+    for name, file in CIRCUIT_FILES.items():
+        assert hashlib.sha256((folder / file).read_bytes()).hexdigest() == sums[file]
+        track = load_track(name)
+        assert track.closed and track.name == name
+        assert track.length == pytest.approx(lengths[name], rel=0.01)
+        shared = SHARED / "tracks" / file
+        if shared.is_file():
+            assert shared.read_bytes() == (folder / file).read_bytes()
