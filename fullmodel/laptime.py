@@ -7,12 +7,25 @@ Formulation (sections II and IV of the paper, with the choices of OCP_NOTES):
   sin chi) (eqs. 52-56), and design changes never move the mesh;
 * states: the 21 dynamic states of :class:`~fullmodel.model.VehicleModel` (global X, Y, yaw are
   replaced by) the lateral offset n and heading error chi of the curvilinear frame (eq. 7);
-* controls: steering input and four wheel torques (eq. 8);
-* path constraints: motor torque envelope (eq. 11) for driving torque, brake torque bound,
-  motor speed <= N_max (eq. 9-10), total power <= P_max, normal loads >= ``fz_min`` and slip
-  ratio and slip angle within +-0.2 and +-0.25 (eq. 12; never active at the optimum, but they
-  keep IPOPT off the far side of the tire peak: OCP_NOTES), track limits with the car's half
-  width;
+* controls: steering input, four motor torques at the wheels (eq. 8) and the friction-brake
+  demand (:mod:`fullmodel.brakes`);
+* path constraints: the motor torque envelope (eq. 11) on both sides (driving and
+  regenerating), motor speed <= N_max (eq. 9-10), the motors' total power between minus the
+  battery's charge power and P_max, each axle's friction brake torque within its maximum,
+  normal loads >= ``fz_min`` and slip ratio and slip angle within +-0.2 and +-0.25 (eq. 12;
+  never active at the optimum, but they keep IPOPT off the far side of the tire peak:
+  OCP_NOTES), track limits with the car's half width. With ``ModelOptions(brakes="ideal")``
+  the torques are whole wheel torques bounded below by ``brake_torque_max`` (the earlier
+  model, for comparison);
+* controls a driver could apply: the objective adds ``control_rate_weight`` times the
+  integral over time of the squared control rates, each divided by its reference rate
+  (:data:`CONTROL_RATE_REF`: steering input 2 rad/s, motor torque 2000 N m/s, brake demand
+  5000 N m/s), so that a control moving at its reference rate for a whole lap would cost that
+  fraction of the lap. The default 1e-3 removes the node-to-node chatter of the steering
+  (Norisring: total variation of the steering input, nodes and midpoints, 1.34x that of the
+  racing line's kinematic steering without it, 1.05x with it) for 0.007% of lap time; the
+  reported ``lap_time_s`` excludes the penalty, ``objective`` includes it, and the gradient
+  is that of the objective;
 * closed tracks: periodic states; open tracks: a given start state;
 * scaling: every variable as x = x_ref + scale * xi with nominal references and scales, every
   defect by its state's scale, path constraints normalised;
@@ -36,13 +49,13 @@ import numpy as np
 import pandas as pd
 
 from fullmodel.errors import ChicaneError, UnknownNameError, close_matches_hint
-from fullmodel.model import CONTROL_NAMES, SIGNAL_NAMES, STATE_NAMES, VehicleModel
+from fullmodel.model import CONTROL_NAMES, SIGNAL_NAMES, STATE_NAMES, ModelOptions, VehicleModel
 from fullmodel.qss import envelope, qss_lap
 from fullmodel.simulation import static_equilibrium
 from fullmodel.track import Track, load_track
 from fullmodel.vehicle import CATALOGUE, Vehicle
 
-__all__ = ["LapTimeProblem", "LapTimeResult", "SCHEMES", "ProblemError"]
+__all__ = ["LapTimeProblem", "LapTimeResult", "SCHEMES", "CONTROL_RATE_REF", "ProblemError"]
 
 SCHEMES = ("hermite-simpson", "trapezoidal")
 CORNERS = ("fr", "fl", "rr", "rl")
@@ -73,16 +86,23 @@ _SCALE = (
     | {f"omega_{c}": 150.0 for c in CORNERS}
     | {f"z_{c}": 0.01 for c in CORNERS}
 )
-_USCALE = dict(steer=0.5) | {f"torque_{c}": 800.0 for c in CORNERS}
+_USCALE = dict(steer=0.5, brake=2000.0) | {f"torque_{c}": 800.0 for c in CORNERS}
 # generalised accelerations [X'', Y'', Z'', roll'', pitch'', yaw'', z_i'', omega_i'] and the
 # generalised forces that scale their residuals
 _ASCALE = np.array([10.0, 10.0, 2.0, 5.0, 5.0, 2.0] + [20.0] * 4 + [100.0] * 4)
 _RSCALE = np.array([5000.0, 5000.0, 1000.0, 500.0, 1000.0, 1000.0] + [500.0] * 4 + [300.0] * 4)
 
 
+# reference rates of the controls for the smoothing penalty [unit/s]
+CONTROL_RATE_REF = dict(steer=2.0, brake=5000.0) | {f"torque_{c}": 2000.0 for c in CORNERS}
+# ... and of their change of rate [unit/s^2]: the rates above reached in 0.2 s
+CONTROL_CHANGE_REF = {name: 5.0 * rate for name, rate in CONTROL_RATE_REF.items()}
+
+
 @dataclass
 class LapTimeResult:
-    """One solve. ``trajectory`` holds s, t, states, controls and derived signals on the mesh."""
+    """One solve. ``trajectory`` holds s, t, states, controls and derived signals on the mesh;
+    ``lap_time_s`` is the lap, ``objective`` the lap plus the control-smoothing term."""
 
     success: bool
     status: str
@@ -97,6 +117,7 @@ class LapTimeResult:
     scheme: str
     track: str
     free: tuple = ()
+    objective: float = float("nan")
     raw: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
@@ -113,6 +134,7 @@ class LapTimeResult:
             scheme=self.scheme,
             track=self.track,
             free=list(self.free),
+            objective=self.objective,
         )
 
     def save(self, stem: str | Path) -> tuple[Path, Path]:
@@ -142,6 +164,7 @@ class LapTimeResult:
             scheme=meta["scheme"],
             track=meta["track"],
             free=tuple(meta.get("free", ())),
+            objective=meta.get("objective", float("nan")),
         )
 
 
@@ -152,8 +175,12 @@ class LapTimeProblem:
     [m] (mesh), ``scheme`` (one of :data:`SCHEMES`), ``start_state`` (open tracks: a dict of
     state values, default a standing start), ``hessian`` ("exact" or "limited-memory"),
     ``jacobian`` ("exact" or "finite-difference": the paper's method), ``tol`` (IPOPT),
-    ``max_iter``, ``max_wall_time`` [s], ``mu_strategy`` (IPOPT's barrier update: "adaptive",
-    measured 2-3x fewer iterations than "monotone" here, with a monotone retry on failure).
+    ``max_iter``, ``max_wall_time`` [s], ``mu_strategy`` (IPOPT's barrier update:
+    "monotone" by default; "adaptive" took 15-35% fewer iterations on closed circuits but
+    converged to a 2% slower local optimum on a standing-start straight, and is retried with
+    "monotone" when it fails), ``model_options`` (:class:`~fullmodel.model.ModelOptions`: force
+    points, brake model), ``control_rate_weight`` and ``control_rate_ref`` (the smoothing term,
+    module docstring).
     """
 
     def __init__(
@@ -177,7 +204,12 @@ class LapTimeProblem:
         print_level: int = 0,
         jit: bool = False,
         jit_flags=("-O1",),
-        mu_strategy: str = "adaptive",
+        mu_strategy: str = "monotone",
+        model_options: ModelOptions | None = None,
+        control_rate_weight: float = 1e-3,
+        control_rate_ref: dict | None = None,
+        control_change_weight: float = 0.0,
+        control_change_ref: dict | None = None,
     ):
         if scheme not in SCHEMES:
             raise ProblemError(f"scheme = {scheme!r}; expected one of {', '.join(SCHEMES)}")
@@ -198,7 +230,9 @@ class LapTimeProblem:
         self.scheme = scheme
         self.spacing = spacing
         self.design_variables = tuple(design_variables)
-        self.model = VehicleModel(vehicle, self.design_variables)
+        self.model = VehicleModel(
+            vehicle, self.design_variables, options=model_options or ModelOptions()
+        )
         self.options = dict(
             hessian=hessian,
             jacobian=jacobian,
@@ -209,7 +243,11 @@ class LapTimeProblem:
             jit=jit,
             jit_flags=list(jit_flags),
             mu_strategy=mu_strategy,
+            control_rate_weight=float(control_rate_weight),
+            control_change_weight=float(control_change_weight),
         )
+        self.control_rate_ref = dict(CONTROL_RATE_REF) | dict(control_rate_ref or {})
+        self.control_change_ref = dict(CONTROL_CHANGE_REF) | dict(control_change_ref or {})
         self.limits = dict(
             fz_min=fz_min,
             slip_ratio_max=slip_ratio_max,
@@ -274,25 +312,36 @@ class LapTimeProblem:
             return sig[SIGNAL_NAMES.index(name)]
 
         lim = self.limits
-        g = []
+        physical = m.options.brakes == "physical"
+        g, lo, hi = [], [], []
+
+        def bound(expr, low, high=ca.inf):
+            g.append(expr)
+            lo.append(low)
+            hi.append(high)
+
+        for c in CORNERS:  # eq. 12; never active at the optimum (OCP_NOTES)
+            bound(s_(f"slip_ratio_{c}") / lim["slip_ratio_max"], -1.0, 1.0)
+            bound(s_(f"slip_angle_{c}") / lim["slip_angle_max"], -1.0, 1.0)
         for c in CORNERS:
-            g.append((s_(f"slip_ratio_{c}")) / lim["slip_ratio_max"])  # in [-1, 1]
-            g.append((s_(f"slip_angle_{c}")) / lim["slip_angle_max"])
-        for c in CORNERS:
-            g.append((s_(f"fz_{c}") - lim["fz_min"]) / 1000.0)  # >= 0
+            bound((s_(f"fz_{c}") - lim["fz_min"]) / 1000.0, 0.0)
         for i, c in enumerate(CORNERS):
-            ig = m.gear_ratio(i, p)
-            g.append((s_(f"motor_torque_limit_{c}") * ig - u[1 + i]) / 800.0)  # >= 0
-            g.append(
-                (s_(f"motor_speed_limit_rpm_{c}") - s_(f"motor_speed_rpm_{c}")) / 1000.0
-            )  # >= 0
-        power = sum(u[1 + i] * full[10 + i] for i in range(4))
-        p_max = 1000.0 * (self.vehicle.powertrain.total_power_kw)
-        g.append((p_max - power) / p_max)  # >= 0
-        self._g_bounds = (
-            [-1.0, -1.0] * 4 + [0.0] * 4 + [0.0] * 8 + [0.0],
-            [1.0, 1.0] * 4 + [ca.inf] * 4 + [ca.inf] * 8 + [ca.inf],
-        )
+            envelope = s_(f"motor_torque_limit_{c}") * m.gear_ratio(i, p)  # eq. 11, at the wheel
+            bound((envelope - u[1 + i]) / 800.0, 0.0)
+            if physical:  # regeneration: the same envelope on the other side
+                bound((envelope + u[1 + i]) / 800.0, 0.0)
+            bound((s_(f"motor_speed_limit_rpm_{c}") - s_(f"motor_speed_rpm_{c}")) / 1000.0, 0.0)
+        power = s_("power_motor")
+        pt = self.vehicle.powertrain
+        p_max = 1000.0 * pt.total_power_kw
+        bound((p_max - power) / p_max, 0.0)  # the battery's discharge power
+        if physical:
+            bound((power + 1000.0 * pt.charge_power_kw) / p_max, 0.0)  # ... and charge power
+            balance = m.brake_balance(p)
+            brake = self.vehicle.brakes
+            bound((brake.max_torque_front - balance * u[5]) / 1000.0, 0.0)
+            bound((brake.max_torque_rear - (1.0 - balance) * u[5]) / 1000.0, 0.0)
+        self._g_bounds = (lo, hi)
         self.node = ca.Function(
             "node",
             [xi, ui, ai, p, kappa],
@@ -365,6 +414,7 @@ class LapTimeProblem:
         else:
             defects.append(X_k1 - X_k - (F_k + F_k1) * ca.repmat(H, nx, 1) / 2)
             lap_time = ca.sum2((DT_k + DT_k1) * H / 2)
+        smoothing = self._control_rate_penalty(U, UM, DT, DTM if hs else None, h, idx_next, N)
         g_parts = [ca.vec(d) for d in defects] + [ca.vec(G)]
         lbg = [np.zeros(int(d.numel())) for d in defects]
         ubg = [np.zeros(int(d.numel())) for d in defects]
@@ -380,7 +430,8 @@ class LapTimeProblem:
             [ca.vec(XM), ca.vec(UM), ca.vec(AM)] if hs else []
         )
         w = ca.vertcat(*parts, P_free)
-        nlp = {"x": w, "p": P_par, "f": lap_time, "g": ca.vertcat(*g_parts)}
+        nlp = {"x": w, "p": P_par, "f": lap_time + smoothing, "g": ca.vertcat(*g_parts)}
+        lap_of = ca.Function("lap_time", [w, P_par], [lap_time, smoothing])
         opts = {
             "ipopt.print_level": self.options["print_level"],
             "print_time": False,
@@ -418,6 +469,7 @@ class LapTimeProblem:
             # sparsity pattern); combine with hessian="limited-memory" as in section IV-C
             opts["ipopt.jacobian_approximation"] = "finite-difference-values"
         solver = ca.nlpsol("laptime", "ipopt", nlp, opts)
+        symbols = dict(w=w, p=P_par, f=nlp["f"], g=nlp["g"], lap=lap_time)
         layout = dict(
             nx=nx,
             nu=nu,
@@ -428,9 +480,129 @@ class LapTimeProblem:
             n_free=len(free),
             lbg=np.concatenate(lbg),
             ubg=np.concatenate(ubg),
+            lap_of=lap_of,
+            symbols=symbols,
         )
         self._solvers[key] = (solver, layout)
         return self._solvers[key]
+
+    def _lap_gradient(self, solver, layout, w, lam_g, lam_x, p, lbx, ubx) -> np.ndarray:
+        """d(lap time)/dp at a solution of the smoothed problem (objective = lap + smoothing).
+
+        The multipliers give d(objective)/dp (envelope theorem); the lap alone also moves with
+        the solution, dw/dp, which follows from differentiating the optimality conditions as
+        IPOPT states them at its final iterate (the interior-point form, so a degenerate active
+        set does no harm): an inequality g_i or bound w_i with multiplier lam_i at distance d_i
+        from its bound keeps lam_i d_i = mu, so d lam_i = sigma_i d(g_i), sigma_i = |lam_i| / d_i
+        (huge when active, ~0 when not). With H the Hessian of the Lagrangian, J_E, J_I the
+        equality and inequality Jacobians and Sigma_x, sigma the bound and inequality terms:
+
+            K = [[H + J_I^T sigma J_I + Sigma_x, J_E^T], [J_E, 0]],
+            K [dw; dlam_E] = -[d2L/dw dp + J_I^T sigma dg_I/dp; dg_E/dp],
+
+        and one adjoint solve K z = [d lap/dw; 0] gives
+        d lap/dp = d lap/dp|_w - z^T [d2L/dw dp + J_I^T sigma dg_I/dp; dg_E/dp]
+        (fixed variables, lbx = ubx, are left out). The sparse LU is of the size of one IPOPT
+        iteration's KKT matrix."""
+        import scipy.sparse as sparse
+        from scipy.sparse.linalg import splu
+
+        sym = layout["symbols"]
+        if "sensitivity" not in layout:
+            lam = ca.MX.sym("lam_g", sym["g"].numel())
+            grad_l = ca.gradient(sym["f"] + ca.dot(lam, sym["g"]), sym["w"])
+            layout["sensitivity"] = ca.Function(
+                "lap_sensitivity",
+                [sym["w"], sym["p"], lam],
+                [
+                    ca.jacobian(grad_l, sym["p"]),
+                    ca.jacobian(sym["g"], sym["p"]),
+                    ca.gradient(sym["lap"], sym["w"]),
+                    ca.jacobian(sym["lap"], sym["p"]),
+                ],
+            )
+
+        def scipy_of(matrix):
+            rows, cols = matrix.sparsity().get_triplet()
+            return sparse.csc_matrix(
+                (np.asarray(matrix.nonzeros()), (rows, cols)), shape=matrix.shape
+            )
+
+        H = scipy_of(ca.triu2symm(solver.get_function("nlp_hess_l")(w, p, 1.0, lam_g)))
+        g_val, jac = solver.get_function("nlp_jac_g")(w, p)
+        J = scipy_of(jac).tocsr()
+        hwp, gp, lap_w, lap_p = (np.asarray(v) for v in layout["sensitivity"](w, p, lam_g))
+        g_val = np.asarray(g_val).ravel()
+        lbg, ubg = layout["lbg"], layout["ubg"]
+        equal = lbg == ubg
+        # distances to the bounds, floored at 1e-10 (the NLP is scaled to O(1); IPOPT's relaxed
+        # bounds can leave a converged iterate on or just past a bound): a floored term is
+        # active either way, and the floor keeps the products finite
+        gap = np.where(lam_g > 0, ubg - g_val, g_val - lbg)
+        sigma = np.where(equal, 0.0, np.abs(lam_g) / np.maximum(gap, 1e-10))
+        gap_x = np.where(lam_x > 0, ubx - w, w - lbx)
+        sigma_x = np.abs(lam_x) / np.maximum(gap_x, 1e-10)
+        keep = np.flatnonzero(lbx < ubx)
+        ineq = np.flatnonzero(~equal)
+        J_E, J_I = J[np.flatnonzero(equal)][:, keep], J[ineq][:, keep]
+        top = (
+            H[keep][:, keep]
+            + J_I.T @ sparse.diags(sigma[ineq]) @ J_I
+            + sparse.diags(sigma_x[keep])
+        )
+        K = sparse.bmat([[top, J_E.T], [J_E, None]], format="csc")
+        rhs = np.concatenate([lap_w.ravel()[keep], np.zeros(J_E.shape[0])])
+        z = splu(K).solve(rhs)
+        cross_w = hwp[keep] + J_I.T @ (sigma[ineq][:, None] * gp[ineq])
+        cross = np.vstack([cross_w, gp[equal]])
+        return lap_p.ravel() - z @ cross
+
+    def _control_rate_penalty(self, U, UM, DT, DTM, h, idx_next, N):
+        """The smoothing term: weight_rate * integral of (du/dt / rate_ref)^2 dt plus
+        weight_change * integral of (d2u/dt2 / change_ref)^2 dt, summed over the controls, on
+        the controls in the order the car meets them (node, midpoint, node, ...) with the time
+        of each piece; 0 when both weights are 0."""
+        w_rate = self.options["control_rate_weight"]
+        w_change = self.options["control_change_weight"]
+        if w_rate == 0 and w_change == 0:
+            return ca.MX(0.0)
+        closed = self.track.closed
+        nu = U.shape[0]
+        if UM is None:
+            seq, dts, ds = U[:, :N], DT[:, :N], h
+        else:  # interleave node and midpoint columns
+            seq = ca.reshape(ca.vertcat(U[:, :N], UM), nu, 2 * N)
+            dts = ca.reshape(ca.vertcat(DT[:, :N], DTM), 1, 2 * N)
+            ds = np.repeat(h / 2, 2)
+        last = U[:, 0] if closed else U[:, N]
+        last_dt = DT[:, 0] if closed else DT[:, N]
+        seq = ca.horzcat(seq, last)
+        dts = ca.horzcat(dts, last_dt)
+        n_pieces = seq.shape[1] - 1
+        tau = 0.5 * (dts[:, :n_pieces] + dts[:, 1:]) * ca.DM(ds).T  # time of each piece [s]
+        scale = ca.DM(self._us)
+        rate = (seq[:, 1:] - seq[:, :n_pieces]) * ca.repmat(scale, 1, n_pieces) / ca.repmat(
+            tau, nu, 1
+        )
+        total = 0
+        if w_rate:
+            ref = ca.DM([self.control_rate_ref[n] for n in CONTROL_NAMES])
+            r = rate / ca.repmat(ref, 1, n_pieces)
+            total += w_rate * ca.sum2(ca.sum1(r * r) * tau)
+        if w_change:
+            ref = ca.DM([self.control_change_ref[n] for n in CONTROL_NAMES])
+            if closed:  # the change of rate between the last piece and the first as well
+                rate_prev = ca.horzcat(rate[:, n_pieces - 1], rate[:, : n_pieces - 1])
+                tau_prev = ca.horzcat(tau[:, n_pieces - 1], tau[:, : n_pieces - 1])
+                rate_next, tau_next = rate, tau
+            else:
+                rate_prev, tau_prev = rate[:, : n_pieces - 1], tau[:, : n_pieces - 1]
+                rate_next, tau_next = rate[:, 1:], tau[:, 1:]
+            mean_tau = 0.5 * (tau_prev + tau_next)
+            m = rate_next.shape[1]
+            change = (rate_next - rate_prev) / ca.repmat(mean_tau, nu, 1) / ca.repmat(ref, 1, m)
+            total += w_change * ca.sum2(ca.sum1(change * change) * mean_tau)
+        return total
 
     # ------------------------------------------------------------------ guesses and bounds
     def _bounds(self, layout, free, free_bounds):
@@ -447,14 +619,14 @@ class LapTimeProblem:
         i_chi = OCP_STATES.index("chi")
         xlo[i_chi], xhi[i_chi] = -1.0 / self._xs[i_chi], 1.0 / self._xs[i_chi]
         lo_steer, hi_steer = self.model.steer_range
-        ulo = np.tile(
-            np.array([lo_steer] + [-self.limits["brake_torque_max"]] * 4)[:, None]
-            / self._us[:, None],
-            (1, n_nodes),
-        )
-        uhi = np.tile(
-            np.array([hi_steer] + [np.inf] * 4)[:, None] / self._us[:, None], (1, n_nodes)
-        )
+        if self.model.options.brakes == "physical":
+            # motor torques: the envelope on both sides (path constraints); brake demand >= 0
+            u_lo, u_hi = [lo_steer] + [-np.inf] * 4 + [0.0], [hi_steer] + [np.inf] * 5
+        else:  # ideal brakes: wheel torques down to -brake_torque_max, no brake demand
+            u_lo = [lo_steer] + [-self.limits["brake_torque_max"]] * 4 + [0.0]
+            u_hi = [hi_steer] + [np.inf] * 4 + [0.0]
+        ulo = np.tile(np.array(u_lo)[:, None] / self._us[:, None], (1, n_nodes))
+        uhi = np.tile(np.array(u_hi)[:, None] / self._us[:, None], (1, n_nodes))
         if not self.track.closed:
             x0 = self._start_vector()
             xlo[:, 0] = xhi[:, 0] = (x0 - self._ref) / self._xs
@@ -529,11 +701,15 @@ class LapTimeProblem:
                 x[OCP_STATES.index(f"omega_{c}")] = v / radius
             return (x - self._ref) / self._xs
 
+        ideal = self.model.options.brakes == "ideal"
+
         def control_at(k, a):
             steer = self.model.steering_ratio * self.vehicle.geometry.wheelbase * k
             lo, hi = self.model.steer_range
-            torque = mass * a * radius / 4
-            return np.array([np.clip(steer, 0.9 * lo, 0.9 * hi)] + [torque] * 4) / self._us
+            torque = mass * a * radius  # all four wheels
+            drive, brake = (torque, 0.0) if (torque >= 0 or ideal) else (0.0, -torque)
+            steer = np.clip(steer, 0.9 * lo, 0.9 * hi)
+            return np.array([steer] + [drive / 4] * 4 + [brake]) / self._us
 
         X = np.column_stack([state_at(speed[k], kap[k]) for k in range(n_nodes)])
         U = np.column_stack([control_at(kap[k], ax[k]) for k in range(n_nodes)])
@@ -572,7 +748,13 @@ class LapTimeProblem:
             X = np.array(
                 [(interp(n, at) - self._ref[i]) / self._xs[i] for i, n in enumerate(OCP_STATES)]
             )
-            U = np.array([interp(n, at) / self._us[i] for i, n in enumerate(CONTROL_NAMES)])
+            # a result of an earlier model may lack a control (the brake demand): start it at 0
+            U = np.array(
+                [
+                    interp(n, at) / self._us[i] if n in traj else np.zeros(len(at))
+                    for i, n in enumerate(CONTROL_NAMES)
+                ]
+            )
             return X, U
 
         X, U = block(self.s[:n_nodes])
@@ -645,8 +827,8 @@ class LapTimeProblem:
         sol = solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
         stats = solver.stats()
         if not stats.get("success", False) and self.options["mu_strategy"] == "adaptive":
-            # the adaptive barrier update is 2-3x faster here but not always robust
-            # (OCP_NOTES): retry once from the same start with the monotone update
+            # the adaptive barrier update is faster but not always robust (OCP_NOTES):
+            # retry once from the same start with the monotone update
             retry, _ = self._solver_for(free, warm=bool(duals), mu_strategy="monotone")
             sol = retry(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
             stats = retry.stats()
@@ -664,19 +846,29 @@ class LapTimeProblem:
             # against finite differences); for a freed variable the gradient is minus its
             # bound multiplier (0 when interior)
             lam_x = np.asarray(sol["lam_x"]).ravel()
+            smoothed = self.options["control_rate_weight"] or self.options["control_change_weight"]
+            if smoothed and len(lam_p) > len(free):
+                # the smoothing term is part of the objective: the lap's own gradient
+                lap_grad = self._lap_gradient(
+                    solver, layout, w, np.asarray(sol["lam_g"]).ravel(), lam_x, p, lbx, ubx
+                )
+            else:
+                lap_grad = -lam_p
             for i, name in enumerate(self.design_variables):
                 if name in free:
                     gradient[name] = -float(lam_x[len(lam_x) - len(free) + free.index(name)])
                 else:
-                    gradient[name] = -float(lam_p[i])
+                    gradient[name] = float(lap_grad[i])
         traj = self._trajectory(w, layout, p_used)
+        lap_time = float(layout["lap_of"](w, p)[0])
         return LapTimeResult(
             success=success,
             status=status,
             iterations=int(stats.get("iter_count", -1)),
             solve_time_s=elapsed,
             build_time_s=self.build_time_s,
-            lap_time_s=float(sol["f"]),
+            lap_time_s=lap_time,
+            objective=float(sol["f"]),
             gradient=gradient,
             design=dict(zip(self.design_variables, map(float, p_used), strict=True)),
             trajectory=traj,
@@ -687,6 +879,58 @@ class LapTimeProblem:
             raw=dict(
                 x=w, lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel()
             ),
+        )
+
+    def controls_applied(self, result: LapTimeResult) -> pd.DataFrame:
+        """The controls in the order the car meets them: node, midpoint (Hermite-Simpson),
+        next node, ... with their arc length; the nodes only when ``result`` has no raw
+        solution (a loaded result) or the scheme is trapezoidal."""
+        traj = result.trajectory
+        raw = result.raw.get("x") if result.raw else None
+        solver_layout = self._solver_for(result.free)[1]
+        if raw is None or not solver_layout["hs"] or result.n_nodes != solver_layout["n_nodes"]:
+            return traj[["s", *CONTROL_NAMES]].copy()
+        nx, nu, na = solver_layout["nx"], solver_layout["nu"], solver_layout["na"]
+        n, N = solver_layout["n_nodes"], solver_layout["N"]
+        U = raw[nx * n : (nx + nu) * n].reshape(nu, n, order="F") * self._us[:, None]
+        start = (nx + nu + na) * n + nx * N
+        UM = raw[start : start + nu * N].reshape(nu, N, order="F") * self._us[:, None]
+        seq = np.empty((nu, 2 * N))
+        seq[:, 0::2], seq[:, 1::2] = U[:, :N], UM
+        s = np.empty(2 * N)
+        s[0::2], s[1::2] = self.s[:N], 0.5 * (self.s[:-1] + self.s[1:])
+        if not self.track.closed:
+            seq = np.column_stack([seq, U[:, N]])
+            s = np.append(s, self.s[N])
+        return pd.DataFrame(np.column_stack([s, seq.T]), columns=["s", *CONTROL_NAMES])
+
+    def steering_smoothness(self, result: LapTimeResult) -> dict:
+        """Total variation [rad] of the steering input as applied (:meth:`controls_applied`)
+        and of the kinematic steering L kappa i_s that follows the racing line's curvature
+        (kappa of a cubic spline through the solution's path, periodic on closed tracks,
+        L the wheelbase, i_s the steering ratio), and their ratio; a chattering solution has a
+        ratio well above 1."""
+        from scipy.interpolate import CubicSpline
+
+        traj = result.trajectory
+        x, y = self.track.to_global(traj["s"].to_numpy(), traj["n"].to_numpy())
+        closed = self.track.closed
+        if closed:
+            x, y = np.append(x, x[0]), np.append(y, y[0])
+        u = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+        bc = "periodic" if closed else "natural"
+        cx, cy = CubicSpline(u, x, bc_type=bc), CubicSpline(u, y, bc_type=bc)
+        curvature = (cx(u, 1) * cy(u, 2) - cx(u, 2) * cy(u, 1)) / np.power(
+            cx(u, 1) ** 2 + cy(u, 1) ** 2, 1.5
+        )
+        kinematic = self.model.steering_ratio * self.vehicle.geometry.wheelbase * curvature
+        steer = self.controls_applied(result)["steer"].to_numpy()
+        if closed:
+            steer = np.append(steer, steer[0])
+        tv_steer = float(np.abs(np.diff(steer)).sum())
+        tv_kinematic = float(np.abs(np.diff(kinematic)).sum())
+        return dict(
+            steer_tv=tv_steer, kinematic_tv=tv_kinematic, ratio=tv_steer / max(tv_kinematic, 1e-12)
         )
 
     def _trajectory(self, w, layout, p) -> pd.DataFrame:

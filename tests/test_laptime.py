@@ -182,3 +182,55 @@ def test_warm_start_from_a_problem_with_other_design_variables(car, skidpad, ski
     cold = other.solve({"gear_ratio": 8.0})
     assert warm.success and cold.success
     assert warm.lap_time_s == pytest.approx(cold.lap_time_s, rel=1e-5)
+
+
+@pytest.fixture(scope="module")
+def braking_problem(car):
+    """An open track that forces hard braking: entered at 40 m/s, a 120 m straight into a
+    90 deg hairpin of radius 15 m, 40 m out; the brake balance is a design variable."""
+    xs, ys = list(np.linspace(0, 120, 25)), [0.0] * 25
+    arc = np.linspace(0, np.pi / 2, 12)[1:]
+    xs += list(120 + 15 * np.sin(arc))
+    ys += list(15 * (1 - np.cos(arc)))
+    out = np.linspace(15, 55, 9)[1:]
+    xs += [135.0] * len(out)
+    ys += list(out)
+    w = np.full(len(xs), 4.0)
+    track = track_from_points(
+        np.array(xs), np.array(ys), w, w, name="brake-test", closed=False, smoothing=0.1
+    )
+    return fm.LapTimeProblem(
+        car, track, spacing=5.0, design_variables=["brake_balance", "gear_ratio"],
+        start_state={"vx": 40.0}, tol=1e-8,
+    )
+
+
+def test_brake_balance_gradient_is_the_lap_time_gradient(braking_problem):
+    """With the control smoothing in the objective, the multipliers give the gradient of lap
+    plus smoothing; the result carries the lap's own gradient (the smoothing's dependence taken
+    out through the KKT sensitivity). It agrees with central differences of two solves to 2%
+    (steps 0.002 and 0.02: the lap bends where a motor's regeneration saturates, so wider
+    steps are biased; measured 0.06% and 0.7%), where the objective's gradient here is twice
+    as large (a check that the correction is needed)."""
+    centre = braking_problem.solve({"brake_balance": 0.72})
+    assert centre.success, centre.status
+    for name, h in (("brake_balance", 0.002), ("gear_ratio", 0.02)):
+        x0 = centre.design[name]
+        hi = braking_problem.solve({**centre.design, name: x0 + h}, warm_start=centre)
+        lo = braking_problem.solve({**centre.design, name: x0 - h}, warm_start=centre)
+        assert hi.success and lo.success
+        fd = (hi.lap_time_s - lo.lap_time_s) / (2 * h)
+        assert centre.gradient[name] == pytest.approx(fd, rel=0.02)
+        if name == "brake_balance":
+            fd_objective = (hi.objective - lo.objective) / (2 * h)
+            assert fd_objective > 1.5 * fd > 0
+
+
+def test_brake_balance_has_an_interior_best(braking_problem):
+    """The friction brakes' fixed balance matters: too far rear (0.50) and too far front
+    (0.72) both cost lap time here, so the lap-time gradient changes sign in between (the
+    regeneration of the four motors re-balances the braking until a motor saturates)."""
+    rear = braking_problem.solve({"brake_balance": 0.50})
+    front = braking_problem.solve({"brake_balance": 0.72}, warm_start=rear)
+    assert rear.success and front.success
+    assert rear.gradient["brake_balance"] < 0 < front.gradient["brake_balance"]
