@@ -4,11 +4,14 @@ Sections (run any subset; each prints rows as they finish):
 
 ``mesh``     default circuit: Hermite-Simpson at 20 and 10 m, trapezoidal at 10 and 5 m
 ``fine``     default circuit, Hermite-Simpson at 4 m
-``catalunya`` ../shared/tracks/Catalunya.csv: cold solve, then warm from a design 2% away in
-             gear ratio
+``catalunya`` the built-in Catalunya: cold solve, then warm from a design 2% away in gear ratio
 ``paper``    chicane-short: exact derivatives vs the paper's method (finite-difference Jacobian
              + L-BFGS Hessian) on the same problem; the exact row is the baseline
-``circuits`` success on the four circuits of ../shared/tracks/
+``circuits`` the four built-in real circuits, cold: status, lap, solve time and the steering's
+             total variation against the racing line's kinematic steering
+``models``   the same circuits with the paper's printed eq. 35 and ideal brakes, with the
+             physical force points and ideal brakes, and without the control smoothing: the
+             lap change each modelling choice makes (side by side, one run)
 
 Run: ``python bench/bench_laptime.py mesh paper [--spacing 20]``. One core, one solve at a time;
 machines are shared, so repeat and compare medians.
@@ -18,11 +21,11 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 import fullmodel as fm
+from fullmodel.model import ModelOptions
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "tracks"
+CIRCUITS = ("norisring", "catalunya", "monza", "nuerburgring")
 
 
 def row(label, problem, result, extra=""):
@@ -55,9 +58,8 @@ def fine(car, args):
 
 
 def catalunya(car, args):
-    path = SHARED / "Catalunya.csv"
     problem = fm.LapTimeProblem(
-        car, path, spacing=args.spacing, design_variables=["gear_ratio"], max_iter=2000
+        car, "catalunya", spacing=args.spacing, design_variables=["gear_ratio"], max_iter=2000
     )
     cold = problem.solve()
     row(f"Catalunya cold, {args.spacing:g} m", problem, cold)
@@ -90,18 +92,38 @@ def paper(car, args):
         )
 
 
-def circuits(car, args):
-    for name in ("Norisring", "Catalunya", "Monza", "Nuerburgring"):
-        t0 = time.perf_counter()
-        problem = fm.LapTimeProblem(
-            car,
-            SHARED / f"{name}.csv",
-            spacing=args.spacing,
-            max_iter=2000,
-            max_wall_time=args.wall,
-        )
-        r = problem.solve()
-        row(f"{name} {args.spacing:g} m", problem, r, f"(total {time.perf_counter() - t0:.0f} s)")
+def circuits(car, args, variants=(("default", {}),)):
+    for name in CIRCUITS:
+        for label, kw in variants:
+            t0 = time.perf_counter()
+            problem = fm.LapTimeProblem(
+                car, name, spacing=args.spacing, max_iter=2000, max_wall_time=args.wall, **kw
+            )
+            r = problem.solve()
+            tv = problem.steering_smoothness(r)
+            row(
+                f"{name} {args.spacing:g} m {label}",
+                problem,
+                r,
+                f"steering TV {tv['ratio']:.2f}x kinematic "
+                f"(total {time.perf_counter() - t0:.0f} s)",
+            )
+
+
+def models(car, args):
+    circuits(
+        car,
+        args,
+        variants=(
+            ("paper eq35 + ideal brakes", dict(
+                model_options=ModelOptions(reaction_torque="paper-eq35", brakes="ideal"),
+                control_rate_weight=0.0)),
+            ("physical forces + ideal brakes", dict(
+                model_options=ModelOptions(brakes="ideal"), control_rate_weight=0.0)),
+            ("physical, no smoothing", dict(control_rate_weight=0.0)),
+            ("physical (default)", {}),
+        ),
+    )
 
 
 def main():
@@ -110,7 +132,7 @@ def main():
         "sections",
         nargs="*",
         default=["paper"],
-        choices=["mesh", "fine", "catalunya", "paper", "circuits"],
+        choices=["mesh", "fine", "catalunya", "paper", "circuits", "models"],
     )
     ap.add_argument("--spacing", type=float, default=20.0)
     ap.add_argument("--wall", type=float, default=1800.0, help="wall-time limit per solve [s]")

@@ -1,18 +1,26 @@
-"""The paper's qualitative findings, reproduced (or not) on the default circuit.
+"""The paper's findings, reproduced (or not) on the paper's circuit, under two models.
 
-Yu, Cheli, Castelli-Dezza (IEEE TVT 2018): Table II (in-wheel close to or better than on-board
-motors at equal inertia), Table III (lap time falls as mass moves from sprung to unsprung at
+Yu, Cheli, Castelli-Dezza (IEEE TVT 2018): Table II (in-wheel motors close to or better than
+on-board at equal inertia), Table III (lap time falls as mass moves from sprung to unsprung at
 fixed total mass and inertia), Table IV (lap time rises with the unsprung rotational inertia),
 and the successive gains of sections VI-A to VI-D (adding l_f, two motor pairs, anti-roll bars,
-springs and dampers to the design vector). Full 14-DOF minimum-lap-time solves on
-``chicane-circuit`` (3.65 km, Hermite-Simpson, 20 m mesh); the design-vector studies use the
-direct approach of the paper (design variables free in the NLP, ``LapTimeProblem.refine``),
-each started from the previous optimum. Writes ``bench/results/paper_findings.json`` and prints
-the table. Run: ``.venv/bin/python bench/paper_findings.py`` (about half an hour on one core).
+springs and dampers to the design vector); plus a row of our own: the friction brake balance.
+
+Full 14-DOF minimum-lap-time solves on ``nuerburgring`` (the GP circuit, 5.1 km; the paper
+names the Nuerburgring but not its layout, and its 88 s lap is not reproduced), Hermite-Simpson
+20 m mesh. The design-vector studies use the paper's direct approach (design variables free in
+the NLP, ``LapTimeProblem.refine``), each started from the previous optimum. Every study runs
+twice: with the physical model (forces where they act, friction brakes with a balance and
+regeneration: the default) and with the paper's printed eq. (35) and ideal brakes, so that the
+table says whether each finding holds and which modelling choice decides it.
+
+Run: ``.venv/bin/python bench/paper_findings.py [--model physical|paper|both]`` (about an
+hour per model on one core). Writes ``bench/results/paper_findings.json`` and prints the table.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -21,12 +29,17 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fullmodel import LapTimeProblem, apply_design, load_vehicle  # noqa: E402
+from fullmodel.model import ModelOptions  # noqa: E402
 from fullmodel.vehicle import CATALOGUE  # noqa: E402
 
-TRACK, SPACING = "chicane-circuit", 20.0
+TRACK, SPACING = "nuerburgring", 20.0
 OUT = Path(__file__).resolve().parent / "results" / "paper_findings.json"
+MODELS = {
+    "physical": ModelOptions(),
+    "paper": ModelOptions(reaction_torque="paper-eq35", brakes="ideal"),
+}
 UNIFORM = ["base_speed_rpm", "cpsr", "gear_ratio", "cog_to_front_axle", "unsprung_mass_front",
-           "unsprung_mass_rear", "wheel_inertia"]
+           "unsprung_mass_rear", "wheel_inertia", "brake_balance"]
 EQ67 = ["base_speed_rpm", "cpsr", "gear_ratio"]
 EQ68 = ["cpsr_front", "base_speed_rpm_front", "gear_ratio_front", "cpsr_rear",
         "base_speed_rpm_rear", "gear_ratio_rear", "power_rear_kw", "cog_to_front_axle"]
@@ -45,74 +58,150 @@ def bounds(names):
     return {n: (CATALOGUE[n].low, CATALOGUE[n].high) for n in names}
 
 
-def main() -> None:
-    results = json.loads(OUT.read_text()) if OUT.exists() else {}
-
-    def record(key, value):
-        results[key] = value
-        OUT.parent.mkdir(parents=True, exist_ok=True)
-        OUT.write_text(json.dumps(results, indent=2))
-
+def study(label: str, options: ModelOptions, record) -> None:
+    """Every study of the paper under one model; ``record(key, value)`` stores a result."""
     base = load_vehicle()
     problems = {m: LapTimeProblem(apply_design(base, {"mounting": m}), TRACK,
-                                  design_variables=UNIFORM, spacing=SPACING)
+                                  design_variables=UNIFORM, spacing=SPACING,
+                                  model_options=options)
                 for m in ("on-board", "in-wheel")}
     warm = {}
-    # Table II at the paper's designs, then each mounting's own eq. 67 optimum
-    for m, design in TABLE2.items():
+    for m, design in TABLE2.items():  # Table II at the paper's designs, then eq. 67 optima
         r = problems[m].solve(design)
         warm[m] = r
-        log(f"Table II {m} at the paper's design: {r.lap_time_s:.3f} s ({r.status})")
+        log(f"{label}: Table II {m} at the paper's design: {r.lap_time_s:.3f} s ({r.status})")
         record(f"table2_{m}", r.lap_time_s)
         rr = problems[m].refine(design, free=EQ67, bounds=bounds(EQ67), warm_start=r)
-        log(f"Table II {m} eq. 67 optimum: {rr.lap_time_s:.3f} s at "
-            f"{ {k: round(rr.design[k], 3) for k in EQ67} } ({rr.status})")
+        log(f"{label}: Table II {m} eq. 67 optimum: {rr.lap_time_s:.3f} s ({rr.status})")
         record(f"table2_{m}_optimum", {"lap": rr.lap_time_s, "design": rr.design,
                                        "status": rr.status})
         if m == "on-board":
             warm["eq67"] = rr
-    # Table III: in-wheel, Table II powertrain, mass moved to the unsprung masses, J = 0.5
-    rows = []
-    prev = warm["in-wheel"]
+    rows, prev = [], warm["in-wheel"]  # Table III: in-wheel, mass to the unsprung, J = 0.5
     for mf, mr in ((11, 13), (15, 17), (19, 21), (23, 25)):
         d = {**TABLE2["in-wheel"], "unsprung_mass_front": mf, "unsprung_mass_rear": mr,
              "wheel_inertia": 0.5}
         r = problems["in-wheel"].solve(d, warm_start=prev)
         prev = r
         rows.append({"unsprung": [mf, mf, mr, mr], "lap": r.lap_time_s, "status": r.status})
-        log(f"Table III {mf}/{mr} kg: {r.lap_time_s:.3f} s ({r.status})")
+        log(f"{label}: Table III {mf}/{mr} kg: {r.lap_time_s:.3f} s ({r.status})")
     record("table3", rows)
-    rows = []
-    prev = warm["in-wheel"]
+    rows, prev = [], warm["in-wheel"]  # Table IV: the unsprung rotational inertia
     for J in (0.5, 0.75, 1.0, 1.25):
-        d = {**TABLE2["in-wheel"], "wheel_inertia": J}
-        r = problems["in-wheel"].solve(d, warm_start=prev)
+        r = problems["in-wheel"].solve({**TABLE2["in-wheel"], "wheel_inertia": J},
+                                       warm_start=prev)
         prev = r
         rows.append({"inertia": J, "lap": r.lap_time_s, "status": r.status})
-        log(f"Table IV J = {J}: {r.lap_time_s:.3f} s ({r.status})")
+        log(f"{label}: Table IV J = {J}: {r.lap_time_s:.3f} s ({r.status})")
     record("table4", rows)
-    # Sections VI-A to VI-D (on-board): successive design vectors, each from the last optimum
-    ra = problems["on-board"].refine(warm["eq67"].design, free=EQ67 + ["cog_to_front_axle"],
-                                     bounds=bounds(EQ67 + ["cog_to_front_axle"]),
+    # the brake balance (not in the paper): free, from the on-board eq. 67 optimum
+    if options.brakes == "physical":
+        rb = problems["on-board"].refine(warm["eq67"].design, free=["brake_balance"],
+                                         bounds=bounds(["brake_balance"]),
+                                         warm_start=warm["eq67"])
+        log(f"{label}: brake balance free: {rb.lap_time_s:.3f} s at "
+            f"b_f = {rb.design['brake_balance']:.3f} ({rb.status})")
+        record("brake_balance", {"lap": rb.lap_time_s, "design": rb.design, "status": rb.status,
+                                 "default_lap": warm["eq67"].lap_time_s})
+    # sections VI-A to VI-D (on-board): successive design vectors, each from the last optimum
+    free_a = EQ67 + ["cog_to_front_axle"]
+    ra = problems["on-board"].refine(warm["eq67"].design, free=free_a, bounds=bounds(free_a),
                                      warm_start=warm["eq67"])
-    log(f"VI-A (+ l_f): {ra.lap_time_s:.3f} s, l_f = {ra.design['cog_to_front_axle']:.3f} m")
+    log(f"{label}: VI-A (+ l_f): {ra.lap_time_s:.3f} s, "
+        f"l_f = {ra.design['cog_to_front_axle']:.3f} m ({ra.status})")
     record("VI-A", {"lap": ra.lap_time_s, "design": ra.design, "status": ra.status})
     axle = LapTimeProblem(apply_design(base, {"mounting": "on-board"}), TRACK,
-                          design_variables=EQ70, spacing=SPACING)
+                          design_variables=EQ70, spacing=SPACING, model_options=options)
     start = {f"{k}_{a}": ra.design[k] for k in ("cpsr", "base_speed_rpm", "gear_ratio")
              for a in ("front", "rear")}
     start["cog_to_front_axle"] = ra.design["cog_to_front_axle"]
     start["power_rear_kw"] = 82.5
     prev = axle.solve(start, warm_start=ra)
-    log(f"VI-B start (VI-A design on the per-axle problem): {prev.lap_time_s:.3f} s")
+    log(f"{label}: VI-B start (VI-A design on the per-axle problem): {prev.lap_time_s:.3f} s")
+    record("VI-B-start", prev.lap_time_s)
     design = dict(prev.design)
     for key, free in (("VI-B", EQ68), ("VI-C", EQ69), ("VI-D", EQ70)):
         r = axle.refine(design, free=free, bounds=bounds(free), warm_start=prev)
-        log(f"{key} ({len(free)} variables): {r.lap_time_s:.3f} s ({r.status})")
+        log(f"{label}: {key} ({len(free)} variables): {r.lap_time_s:.3f} s ({r.status})")
         record(key, {"lap": r.lap_time_s, "design": r.design, "status": r.status})
         if r.success:
             prev, design = r, dict(r.design)
-    log("done")
+
+
+def _lap(entry):
+    return entry["lap"] if isinstance(entry, dict) else entry
+
+
+def findings(res: dict) -> dict:
+    """Each finding of the paper as (holds, what was measured) for one model's results."""
+    out = {}
+    if "table2_on-board_optimum" in res and "table2_in-wheel_optimum" in res:
+        a, b = _lap(res["table2_on-board_optimum"]), _lap(res["table2_in-wheel_optimum"])
+        out["Table II: in-wheel as fast as on-board (paper: 0.19 s faster)"] = (
+            b <= a + 0.05, f"on-board {a:.3f} s, in-wheel {b:.3f} s ({b - a:+.3f} s)")
+    if "table3" in res:
+        laps = [r["lap"] for r in res["table3"]]
+        out["Table III: lap falls as mass moves to the unsprung masses"] = (
+            all(y < x for x, y in zip(laps, laps[1:], strict=False)),
+            " / ".join(f"{x:.3f}" for x in laps) + " s")
+    if "table4" in res:
+        laps = [r["lap"] for r in res["table4"]]
+        out["Table IV: lap rises with the unsprung rotational inertia"] = (
+            all(y > x for x, y in zip(laps, laps[1:], strict=False)),
+            " / ".join(f"{x:.3f}" for x in laps) + " s")
+    chain = [("VI-A", "table2_on-board_optimum", "VI-A: + mass centre l_f gains (paper 1.54 s)"),
+             ("VI-B", "VI-B-start", "VI-B: two motor pairs gain (paper 0.42 s)"),
+             ("VI-C", "VI-B", "VI-C: + anti-roll bars gain (paper 0.75 s)"),
+             ("VI-D", "VI-C", "VI-D: + springs and dampers gain (paper 0.49 s)")]
+    for key, before, text in chain:
+        if key in res and before in res:
+            gain = _lap(res[before]) - _lap(res[key])
+            d = res[key]["design"]
+            detail = {"VI-A": lambda: f"l_f = {d['cog_to_front_axle']:.3f} m (paper 1.344)",
+                      "VI-B": lambda: f"P_r = {d['power_rear_kw']:.1f} kW (paper 120)",
+                      "VI-C": lambda: (f"k_atr f/r = {d['antiroll_scale_front']:.2f} / "
+                                       f"{d['antiroll_scale_rear']:.2f} (paper 0 / 10)"),
+                      "VI-D": lambda: (f"springs f/r = {d['spring_stiffness_front']:.3g} / "
+                                       f"{d['spring_stiffness_rear']:.3g} N/m "
+                                       f"(paper 2.54e5 / 1e6)")}[key]()
+            out[text] = (gain > 0.01, f"gain {gain:.3f} s, {detail}")
+    if "brake_balance" in res:
+        r = res["brake_balance"]
+        out["brake balance (ours): best b_f and its gain over 0.58"] = (
+            None, f"b_f = {r['design']['brake_balance']:.3f}, "
+                  f"gain {r['default_lap'] - r['lap']:.3f} s")
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", choices=["physical", "paper", "both"], default="both")
+    args = parser.parse_args()
+    results = json.loads(OUT.read_text()) if OUT.exists() else {}
+    for label in (["physical", "paper"] if args.model == "both" else [args.model]):
+        results[label] = {}
+
+        def record(key, value, label=label):
+            results[label][key] = value
+            OUT.parent.mkdir(parents=True, exist_ok=True)
+            OUT.write_text(json.dumps(results, indent=2))
+
+        study(label, MODELS[label], record)
+    table = {label: findings(results.get(label, {})) for label in MODELS}
+    print(f"\n{TRACK}, Hermite-Simpson {SPACING:g} m")
+    print("| finding | physical model | paper's eq. 35, ideal brakes | decided by |")
+    print("|---|---|---|---|")
+    for text in dict.fromkeys(k for f in table.values() for k in f):
+        cells, verdicts = [], []
+        for label in MODELS:
+            holds, measured = table[label].get(text, (None, "not run"))
+            mark = {True: "holds", False: "does not hold", None: ""}[holds]
+            cells.append(f"{mark}: {measured}" if mark else measured)
+            verdicts.append(holds)
+        decided = ("the force points and brakes" if None not in verdicts
+                   and verdicts[0] != verdicts[1] else "neither (same under both)"
+                   if None not in verdicts else "-")
+        print(f"| {text} | {cells[0]} | {cells[1]} | {decided} |")
 
 
 if __name__ == "__main__":

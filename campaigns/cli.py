@@ -81,10 +81,12 @@ def _parse_sets(items) -> dict:
 def _simulate(args) -> int:
     from campaigns.figures import simulation_png
     from fullmodel import apply_design, load_vehicle, simulate
+    from fullmodel.model import VehicleModel
 
     vehicle = apply_design(load_vehicle(args.vehicle), _parse_sets(args.set))
     print(f"simulating {args.maneuver} with {vehicle.name} ...", flush=True)
-    df = simulate(vehicle, args.maneuver, dt=args.dt)
+    model = VehicleModel(vehicle, options=_model_options(args))
+    df = simulate(model, args.maneuver, dt=args.dt)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     csv = out / f"{args.maneuver}.csv"
@@ -97,6 +99,24 @@ def _simulate(args) -> int:
     )
     print(f"wrote {csv} ({len(df)} rows, {len(df.columns)} columns) and {png}")
     return 0
+
+
+def _model_options(args):
+    from fullmodel.model import ModelOptions
+
+    return ModelOptions(reaction_torque=args.reaction_torque, brakes=args.brakes)
+
+
+def _add_model_arguments(parser) -> None:
+    """--reaction-torque and --brakes: the physical model (default) or the paper's."""
+    parser.add_argument(
+        "--reaction-torque", default="physical", choices=["physical", "paper-eq35"],
+        help="where the tire forces act: physical (default) or the paper's printed eq. 35",
+    )
+    parser.add_argument(
+        "--brakes", default="physical", choices=["physical", "ideal"],
+        help="friction brakes with a balance and regeneration (default) or ideal wheel brakes",
+    )
 
 
 def _track_show(args) -> int:
@@ -143,6 +163,7 @@ def _solve(args) -> int:
         scheme=args.scheme,
         max_wall_time=args.time_limit,
         print_level=5 if args.verbose else 0,
+        model_options=_model_options(args),
     )
     print(f"built in {problem.build_time_s:.1f} s; solving ...", flush=True)
     if free:
@@ -375,12 +396,13 @@ def _parser() -> argparse.ArgumentParser:
         dest="track_command", required=True
     )
     tshow = track.add_parser("show", help="summary and a PNG of a track")
-    tshow.add_argument("track", help="built-in name (chicane-circuit, ...) or CSV file")
+    tshow.add_argument("track", help="built-in name (nuerburgring, chicane-short, ...) or CSV file")
     tshow.add_argument("--out", default=".", help="folder for the PNG")
     tshow.set_defaults(func=_track_show)
 
     solve = sub.add_parser("solve", help="one full minimum-lap-time solve")
-    solve.add_argument("--track", default="chicane-circuit")
+    solve.add_argument("--track", default="nuerburgring",
+                       help="built-in track or CSV file (default: nuerburgring, the paper's)")
     solve.add_argument("--vehicle", default="yu2018-f3-electric")
     solve.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
     solve.add_argument("--spacing", type=float, default=20.0, help="mesh spacing [m]")
@@ -392,6 +414,7 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--plot", help="folder for the paper's figures")
     solve.add_argument("--time-limit", type=float, default=1800.0, help="solver wall time [s]")
     solve.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
+    _add_model_arguments(solve)
     solve.set_defaults(func=_solve)
 
     sim = sub.add_parser("simulate", help="open-loop manoeuvre of the 14-DOF model")
@@ -403,6 +426,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
     sim.add_argument("--dt", type=float, default=0.01, help="output step [s]")
     sim.add_argument("--out", default=".", help="folder for the CSV and PNG")
+    _add_model_arguments(sim)
     sim.set_defaults(func=_simulate)
 
     camp = sub.add_parser("campaign", help="design campaigns").add_subparsers(

@@ -56,6 +56,7 @@ class LapTimeEvaluator:
     # -- problems ------------------------------------------------------------------------------
     def problem_for(self, structural: dict, spacing: float | None = None):
         from fullmodel import LapTimeProblem, apply_design
+        from fullmodel.model import ModelOptions
 
         key = (tuple(sorted(structural.items())), spacing or self.spec.spacing)
         if self.reuse_problem and key in self._problems:
@@ -65,7 +66,10 @@ class LapTimeEvaluator:
         problem = LapTimeProblem(
             vehicle, self.spec.track_ref, design_variables=self.numeric,
             spacing=spacing or self.spec.spacing, scheme=self.spec.scheme, tol=self.spec.tol,
-            max_iter=self.spec.max_iter, max_wall_time=self.spec.time_limit_s)
+            max_iter=self.spec.max_iter, max_wall_time=self.spec.time_limit_s,
+            model_options=ModelOptions(reaction_torque=self.spec.reaction_torque,
+                                       brakes=self.spec.brakes),
+            control_rate_weight=self.spec.control_rate_weight)
         self.build_times.append(time.perf_counter() - t0)
         if self.reuse_problem:
             self._problems[key] = problem

@@ -32,6 +32,9 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
                                        # an expired lease marks the worker dead
     coarse_to_fine = false             # first solve of each worker on a 2x coarser mesh
     warm_start = true                  # start from the nearest stored solution (false: cold)
+    reaction_torque = "physical"       # "paper-eq35": the paper's printed force points
+    brakes = "physical"                # "ideal": the earlier brake-by-wire wheel torques
+    control_rate_weight = 1e-3         # smoothing of the controls (fullmodel.laptime)
 
     [sampler]
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
@@ -80,7 +83,7 @@ _SECTIONS = {
     "track": {"name", "file"},
     "budget": {"solves", "hours"},
     "evaluator": {"spacing", "scheme", "tol", "time_limit_s", "coarse_to_fine", "max_iter",
-                  "lease_s", "warm_start"},
+                  "lease_s", "warm_start", "reaction_torque", "brakes", "control_rate_weight"},
     "sampler": {"name", "seed", "n_startup", "grid_mode"},
     "surrogate": {"n_members", "hidden", "n_layers", "weight_decay"},
     "refine": {"top"},
@@ -122,6 +125,9 @@ class CampaignSpec:
     coarse_to_fine: bool = False
     lease_s: float = 60.0
     warm_start: bool = True
+    reaction_torque: str = "physical"
+    brakes: str = "physical"
+    control_rate_weight: float = 1e-3
     sampler: str = "surrogate"
     seed: int = 0
     n_startup: int = 10
@@ -358,6 +364,15 @@ def load_spec(path, base=None) -> CampaignSpec:
     coarse = ev.get("coarse_to_fine", False)
     if not isinstance(coarse, bool):
         raise _err(path, "evaluator.coarse_to_fine", f"expected true or false, got {coarse!r}")
+    from fullmodel.brakes import BRAKE_MODELS
+    from fullmodel.forces import REACTION_TORQUE
+
+    model_choices = {}
+    for key, choices in (("reaction_torque", REACTION_TORQUE), ("brakes", BRAKE_MODELS)):
+        value = ev.get(key, choices[0])
+        if value not in choices:
+            raise _err(path, f"evaluator.{key}", f"expected one of {list(choices)}, got {value!r}")
+        model_choices[key] = value
     return CampaignSpec(
         name=name.strip(), path=str(path.resolve()), vehicle_preset=preset, vehicle_file=vfile,
         fixed=dict(fixed), track_name=tname, track_file=tfile, design=design,
@@ -367,7 +382,9 @@ def load_spec(path, base=None) -> CampaignSpec:
         time_limit_s=_num(path, "evaluator.time_limit_s", ev.get("time_limit_s", 600.0),
                           positive=True),
         max_iter=_num(path, "evaluator.max_iter", ev.get("max_iter", 1500), kind=int, minimum=1),
-        coarse_to_fine=coarse, warm_start=warm,
+        coarse_to_fine=coarse, warm_start=warm, **model_choices,
+        control_rate_weight=_num(path, "evaluator.control_rate_weight",
+                                 ev.get("control_rate_weight", 1e-3), minimum=0.0),
         lease_s=_num(path, "evaluator.lease_s", ev.get("lease_s", 60.0), minimum=2.0),
         sampler=sampler,
         seed=_num(path, "sampler.seed", smp.get("seed", 0), kind=int, minimum=0),
