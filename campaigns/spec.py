@@ -34,7 +34,7 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     warm_start = true                  # start from the nearest stored solution (false: cold)
     reaction_torque = "physical"       # "paper-eq35": the paper's printed force points
     brakes = "physical"                # "ideal": the earlier brake-by-wire wheel torques
-    control_rate_weight = 1e-3         # smoothing of the controls (fullmodel.laptime)
+    control_rate_weight = 5e-3         # smoothing of the controls (fullmodel.laptime)
 
     [sampler]
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
@@ -127,7 +127,7 @@ class CampaignSpec:
     warm_start: bool = True
     reaction_torque: str = "physical"
     brakes: str = "physical"
-    control_rate_weight: float = 1e-3
+    control_rate_weight: float = 5e-3  # fullmodel.laptime.CONTROL_RATE_WEIGHT
     sampler: str = "surrogate"
     seed: int = 0
     n_startup: int = 10
@@ -366,6 +366,7 @@ def load_spec(path, base=None) -> CampaignSpec:
         raise _err(path, "evaluator.coarse_to_fine", f"expected true or false, got {coarse!r}")
     from fullmodel.brakes import BRAKE_MODELS
     from fullmodel.forces import REACTION_TORQUE
+    from fullmodel.laptime import CONTROL_RATE_WEIGHT
 
     model_choices = {}
     for key, choices in (("reaction_torque", REACTION_TORQUE), ("brakes", BRAKE_MODELS)):
@@ -384,7 +385,7 @@ def load_spec(path, base=None) -> CampaignSpec:
         max_iter=_num(path, "evaluator.max_iter", ev.get("max_iter", 1500), kind=int, minimum=1),
         coarse_to_fine=coarse, warm_start=warm, **model_choices,
         control_rate_weight=_num(path, "evaluator.control_rate_weight",
-                                 ev.get("control_rate_weight", 1e-3), minimum=0.0),
+                                 ev.get("control_rate_weight", CONTROL_RATE_WEIGHT), minimum=0.0),
         lease_s=_num(path, "evaluator.lease_s", ev.get("lease_s", 60.0), minimum=2.0),
         sampler=sampler,
         seed=_num(path, "sampler.seed", smp.get("seed", 0), kind=int, minimum=0),

@@ -25,7 +25,14 @@ Formulation (sections II and IV of the paper, with the choices of OCP_NOTES):
   (Norisring: total variation of the steering input, nodes and midpoints, 1.34x that of the
   racing line's kinematic steering without it, 1.05x with it) for 0.007% of lap time; the
   reported ``lap_time_s`` excludes the penalty, ``objective`` includes it, and the gradient
-  is that of the objective;
+  is the lap time's (the multipliers give the objective's; :meth:`LapTimeProblem._lap_gradient`
+  takes the penalty's share out through the KKT sensitivity);
+* initial guess: the QSS speed profile with the static ride height, the kinematic steering and
+  the torque of the QSS acceleration, and generalised accelerations that agree with the
+  guess's own motion (central differences in time), so that the force imbalance of a static
+  ride height in a corner sits in each node's algebraic residual and not in the defects
+  (initial infeasibility on Monza 115 -> 7 scaled units; Monza solved cold in 70 iterations
+  where the explicit model's accelerations left IPOPT crawling at the wall-time limit);
 * closed tracks: periodic states; open tracks: a given start state;
 * scaling: every variable as x = x_ref + scale * xi with nominal references and scales, every
   defect by its state's scale, path constraints normalised;
@@ -55,7 +62,14 @@ from fullmodel.simulation import static_equilibrium
 from fullmodel.track import Track, load_track
 from fullmodel.vehicle import CATALOGUE, Vehicle
 
-__all__ = ["LapTimeProblem", "LapTimeResult", "SCHEMES", "CONTROL_RATE_REF", "ProblemError"]
+__all__ = [
+    "LapTimeProblem",
+    "LapTimeResult",
+    "SCHEMES",
+    "CONTROL_RATE_REF",
+    "CONTROL_RATE_WEIGHT",
+    "ProblemError",
+]
 
 SCHEMES = ("hermite-simpson", "trapezoidal")
 CORNERS = ("fr", "fl", "rr", "rl")
@@ -93,10 +107,13 @@ _ASCALE = np.array([10.0, 10.0, 2.0, 5.0, 5.0, 2.0] + [20.0] * 4 + [100.0] * 4)
 _RSCALE = np.array([5000.0, 5000.0, 1000.0, 500.0, 1000.0, 1000.0] + [500.0] * 4 + [300.0] * 4)
 
 
-# reference rates of the controls for the smoothing penalty [unit/s]
-CONTROL_RATE_REF = dict(steer=2.0, brake=5000.0) | {f"torque_{c}": 2000.0 for c in CORNERS}
-# ... and of their change of rate [unit/s^2]: the rates above reached in 0.2 s
-CONTROL_CHANGE_REF = {name: 5.0 * rate for name, rate in CONTROL_RATE_REF.items()}
+# reference rates of the controls for the smoothing penalty [unit/s]: a quick steering input
+# (2 rad/s at the wheel: 115 deg/s), and the actuators' own speed for the torques (a motor
+# reaches 500 N m at the wheel in ~20 ms, hydraulic brakes their full torque in ~0.1 s), so
+# that the penalty smooths the steering and only the torques' node-to-node jumps
+CONTROL_RATE_REF = dict(steer=2.0, brake=50000.0) | {f"torque_{c}": 25000.0 for c in CORNERS}
+# the smoothing weight (module docstring: what it costs and what it buys)
+CONTROL_RATE_WEIGHT = 5e-3
 
 
 @dataclass
@@ -206,10 +223,9 @@ class LapTimeProblem:
         jit_flags=("-O1",),
         mu_strategy: str = "monotone",
         model_options: ModelOptions | None = None,
-        control_rate_weight: float = 1e-3,
+        control_rate_weight: float = CONTROL_RATE_WEIGHT,
         control_rate_ref: dict | None = None,
-        control_change_weight: float = 0.0,
-        control_change_ref: dict | None = None,
+        mu_init: float = 1e-2,
     ):
         if scheme not in SCHEMES:
             raise ProblemError(f"scheme = {scheme!r}; expected one of {', '.join(SCHEMES)}")
@@ -244,10 +260,9 @@ class LapTimeProblem:
             jit_flags=list(jit_flags),
             mu_strategy=mu_strategy,
             control_rate_weight=float(control_rate_weight),
-            control_change_weight=float(control_change_weight),
+            mu_init=float(mu_init),
         )
         self.control_rate_ref = dict(CONTROL_RATE_REF) | dict(control_rate_ref or {})
-        self.control_change_ref = dict(CONTROL_CHANGE_REF) | dict(control_change_ref or {})
         self.limits = dict(
             fz_min=fz_min,
             slip_ratio_max=slip_ratio_max,
@@ -440,6 +455,7 @@ class LapTimeProblem:
             "ipopt.max_wall_time": self.options["max_wall_time"],
             "ipopt.linear_solver": "mumps",
             "ipopt.mu_strategy": mu_strategy,
+            "ipopt.mu_init": self.options["mu_init"],
             "ipopt.sb": "yes",
         }
         if self.options.get("jit"):
@@ -558,15 +574,12 @@ class LapTimeProblem:
         return lap_p.ravel() - z @ cross
 
     def _control_rate_penalty(self, U, UM, DT, DTM, h, idx_next, N):
-        """The smoothing term: weight_rate * integral of (du/dt / rate_ref)^2 dt plus
-        weight_change * integral of (d2u/dt2 / change_ref)^2 dt, summed over the controls, on
-        the controls in the order the car meets them (node, midpoint, node, ...) with the time
-        of each piece; 0 when both weights are 0."""
-        w_rate = self.options["control_rate_weight"]
-        w_change = self.options["control_change_weight"]
-        if w_rate == 0 and w_change == 0:
+        """The smoothing term: weight * integral of (du/dt / reference rate)^2 dt summed over
+        the controls, on the controls in the order the car meets them (node, midpoint, node,
+        ...) with the time of each piece; 0 when the weight is 0."""
+        weight = self.options["control_rate_weight"]
+        if weight == 0:
             return ca.MX(0.0)
-        closed = self.track.closed
         nu = U.shape[0]
         if UM is None:
             seq, dts, ds = U[:, :N], DT[:, :N], h
@@ -574,35 +587,15 @@ class LapTimeProblem:
             seq = ca.reshape(ca.vertcat(U[:, :N], UM), nu, 2 * N)
             dts = ca.reshape(ca.vertcat(DT[:, :N], DTM), 1, 2 * N)
             ds = np.repeat(h / 2, 2)
-        last = U[:, 0] if closed else U[:, N]
-        last_dt = DT[:, 0] if closed else DT[:, N]
-        seq = ca.horzcat(seq, last)
-        dts = ca.horzcat(dts, last_dt)
+        closed = self.track.closed
+        seq = ca.horzcat(seq, U[:, 0] if closed else U[:, N])
+        dts = ca.horzcat(dts, DT[:, 0] if closed else DT[:, N])
         n_pieces = seq.shape[1] - 1
         tau = 0.5 * (dts[:, :n_pieces] + dts[:, 1:]) * ca.DM(ds).T  # time of each piece [s]
-        scale = ca.DM(self._us)
-        rate = (seq[:, 1:] - seq[:, :n_pieces]) * ca.repmat(scale, 1, n_pieces) / ca.repmat(
-            tau, nu, 1
-        )
-        total = 0
-        if w_rate:
-            ref = ca.DM([self.control_rate_ref[n] for n in CONTROL_NAMES])
-            r = rate / ca.repmat(ref, 1, n_pieces)
-            total += w_rate * ca.sum2(ca.sum1(r * r) * tau)
-        if w_change:
-            ref = ca.DM([self.control_change_ref[n] for n in CONTROL_NAMES])
-            if closed:  # the change of rate between the last piece and the first as well
-                rate_prev = ca.horzcat(rate[:, n_pieces - 1], rate[:, : n_pieces - 1])
-                tau_prev = ca.horzcat(tau[:, n_pieces - 1], tau[:, : n_pieces - 1])
-                rate_next, tau_next = rate, tau
-            else:
-                rate_prev, tau_prev = rate[:, : n_pieces - 1], tau[:, : n_pieces - 1]
-                rate_next, tau_next = rate[:, 1:], tau[:, 1:]
-            mean_tau = 0.5 * (tau_prev + tau_next)
-            m = rate_next.shape[1]
-            change = (rate_next - rate_prev) / ca.repmat(mean_tau, nu, 1) / ca.repmat(ref, 1, m)
-            total += w_change * ca.sum2(ca.sum1(change * change) * mean_tau)
-        return total
+        ref = np.array([self.control_rate_ref[n] for n in CONTROL_NAMES])
+        step = (seq[:, 1:] - seq[:, :n_pieces]) * ca.repmat(ca.DM(self._us / ref), 1, n_pieces)
+        # (step / tau)^2 * tau: the squared rate in units of the reference rate, times the time
+        return weight * ca.sum2(ca.sum1(step * step) / tau)
 
     # ------------------------------------------------------------------ guesses and bounds
     def _bounds(self, layout, free, free_bounds):
@@ -713,22 +706,55 @@ class LapTimeProblem:
 
         X = np.column_stack([state_at(speed[k], kap[k]) for k in range(n_nodes)])
         U = np.column_stack([control_at(kap[k], ax[k]) for k in range(n_nodes)])
-        return self._pack(layout, X, U, p), qss
+        A = self._guess_accelerations(X, qss.time)
+        return self._pack(layout, X, U, p, A=A), qss
 
-    def _pack(self, layout, X, U, p, XM=None, UM=None):
-        """Decision vector from node (and midpoint) states and controls; accelerations from the
+    def _pack(self, layout, X, U, p, XM=None, UM=None, A=None):
+        """Decision vector from node (and midpoint) states and controls; the accelerations
+        ``A`` at the nodes (midpoints: the mean of their nodes) when given, else those of the
         explicit model at each point."""
         N = layout["N"]
-        acc = self._accel.map(X.shape[1])
-        A = np.asarray(acc(X, U, p))
+        nxt = list(range(1, N)) + ([0] if self.track.closed else [N])
+        if A is None:
+            A = np.asarray(self._accel.map(X.shape[1])(X, U, p))
+            AM = None
+        else:
+            AM = 0.5 * (A[:, :N] + A[:, nxt])
         parts = [X.ravel(order="F"), U.ravel(order="F"), A.ravel(order="F")]
         if layout["hs"]:
             if XM is None:
-                nxt = list(range(1, N)) + ([0] if self.track.closed else [N])
                 XM, UM = 0.5 * (X[:, :N] + X[:, nxt]), 0.5 * (U[:, :N] + U[:, nxt])
-            AM = np.asarray(self._accel.map(N)(XM, UM, p))
+            if AM is None:
+                AM = np.asarray(self._accel.map(N)(XM, UM, p))
             parts += [XM.ravel(order="F"), UM.ravel(order="F"), AM.ravel(order="F")]
         return np.concatenate(parts)
+
+    def _guess_accelerations(self, X, times) -> np.ndarray:
+        """Scaled generalised accelerations that agree with the guess's own motion: the time
+        derivative of its velocities by central differences (periodic on closed tracks), the
+        frame's centripetal term in Y'', and no heave, roll or pitch acceleration. The explicit
+        model at a guess state would instead turn the guess's force imbalance (static ride
+        height in a corner at the limit) into accelerations that the defects then carry across
+        the mesh (initial infeasibility 115 scaled units on Monza, 13 with these)."""
+        x = self._ref[:, None] + self._xs[:, None] * X
+        n = X.shape[1]
+        if self.track.closed:
+            prev, nxt = np.roll(np.arange(n), 1), np.roll(np.arange(n), -1)
+            lap = times[-1] + (times[-1] - times[-2])
+            dt = np.mod(times[nxt] - times[prev], lap)
+        else:
+            prev = np.maximum(np.arange(n) - 1, 0)
+            nxt = np.minimum(np.arange(n) + 1, n - 1)
+            dt = times[nxt] - times[prev]
+        rate = (x[:, nxt] - x[:, prev]) / np.maximum(dt, 1e-6)
+        i = {name: OCP_STATES.index(name) for name in ("vx", "vy", "yaw_rate")}
+        A = np.zeros((len(_ASCALE), n))
+        A[0] = rate[i["vx"]] - x[i["yaw_rate"]] * x[i["vy"]]
+        A[1] = rate[i["vy"]] + x[i["yaw_rate"]] * x[i["vx"]]
+        A[5] = rate[i["yaw_rate"]]
+        for k, c in enumerate(CORNERS):
+            A[10 + k] = rate[OCP_STATES.index(f"omega_{c}")]
+        return A / _ASCALE[:, None]
 
     def _guess_from(self, result: LapTimeResult, layout, p) -> np.ndarray:
         """Initial guess interpolated from ``result`` (any mesh, any design variables): its
@@ -846,8 +872,7 @@ class LapTimeProblem:
             # against finite differences); for a freed variable the gradient is minus its
             # bound multiplier (0 when interior)
             lam_x = np.asarray(sol["lam_x"]).ravel()
-            smoothed = self.options["control_rate_weight"] or self.options["control_change_weight"]
-            if smoothed and len(lam_p) > len(free):
+            if self.options["control_rate_weight"] > 0 and len(lam_p) > len(free):
                 # the smoothing term is part of the objective: the lap's own gradient
                 lap_grad = self._lap_gradient(
                     solver, layout, w, np.asarray(sol["lam_g"]).ravel(), lam_x, p, lbx, ubx

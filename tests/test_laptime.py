@@ -209,21 +209,22 @@ def test_brake_balance_gradient_is_the_lap_time_gradient(braking_problem):
     """With the control smoothing in the objective, the multipliers give the gradient of lap
     plus smoothing; the result carries the lap's own gradient (the smoothing's dependence taken
     out through the KKT sensitivity). It agrees with central differences of two solves to 2%
-    (steps 0.002 and 0.02: the lap bends where a motor's regeneration saturates, so wider
-    steps are biased; measured 0.06% and 0.7%), where the objective's gradient here is twice
-    as large (a check that the correction is needed)."""
+    (measured 0.25% and 0.18% with steps 0.001 and 0.02; the lap bends where a motor's
+    regeneration saturates, so wider steps are biased: 1.5% at 0.002, 5% at 0.004), where the objective's gradient differs from the lap's by more than 10%
+    (a check that the correction is needed: here the lap gradient is small, the regeneration
+    re-balancing most of the braking)."""
     centre = braking_problem.solve({"brake_balance": 0.72})
     assert centre.success, centre.status
-    for name, h in (("brake_balance", 0.002), ("gear_ratio", 0.02)):
+    for name, h in (("brake_balance", 0.001), ("gear_ratio", 0.02)):
         x0 = centre.design[name]
         hi = braking_problem.solve({**centre.design, name: x0 + h}, warm_start=centre)
         lo = braking_problem.solve({**centre.design, name: x0 - h}, warm_start=centre)
         assert hi.success and lo.success
         fd = (hi.lap_time_s - lo.lap_time_s) / (2 * h)
         assert centre.gradient[name] == pytest.approx(fd, rel=0.02)
-        if name == "brake_balance":
+        if name == "brake_balance":  # the smoothing's share is large here: the correction counts
             fd_objective = (hi.objective - lo.objective) / (2 * h)
-            assert fd_objective > 1.5 * fd > 0
+            assert abs(fd_objective - fd) > 0.1 * abs(fd)
 
 
 def test_brake_balance_has_an_interior_best(braking_problem):
