@@ -132,6 +132,19 @@ def _lap(entry):
     return entry["lap"] if isinstance(entry, dict) else entry
 
 
+def _design_detail(key: str, d: dict) -> str:
+    """The optimum's design variables that the paper reports for study ``key``."""
+    if key == "VI-A":
+        return f"l_f = {d['cog_to_front_axle']:.3f} m (paper 1.344)"
+    if key == "VI-B":
+        return f"P_r = {d['power_rear_kw']:.1f} kW (paper 120)"
+    if key == "VI-C":
+        return (f"k_atr f/r = {d['antiroll_scale_front']:.2f} / {d['antiroll_scale_rear']:.2f} "
+                "(paper 0 / 10)")
+    return (f"springs f/r = {d['spring_stiffness_front']:.3g} / "
+            f"{d['spring_stiffness_rear']:.3g} N/m (paper 2.54e5 / 1e6)")
+
+
 def findings(res: dict) -> dict:
     """Each finding of the paper as (holds, what was measured) for one model's results."""
     out = {}
@@ -156,14 +169,7 @@ def findings(res: dict) -> dict:
     for key, before, text in chain:
         if key in res and before in res:
             gain = _lap(res[before]) - _lap(res[key])
-            d = res[key]["design"]
-            detail = {"VI-A": lambda: f"l_f = {d['cog_to_front_axle']:.3f} m (paper 1.344)",
-                      "VI-B": lambda: f"P_r = {d['power_rear_kw']:.1f} kW (paper 120)",
-                      "VI-C": lambda: (f"k_atr f/r = {d['antiroll_scale_front']:.2f} / "
-                                       f"{d['antiroll_scale_rear']:.2f} (paper 0 / 10)"),
-                      "VI-D": lambda: (f"springs f/r = {d['spring_stiffness_front']:.3g} / "
-                                       f"{d['spring_stiffness_rear']:.3g} N/m "
-                                       f"(paper 2.54e5 / 1e6)")}[key]()
+            detail = _design_detail(key, res[key]["design"])
             out[text] = (gain > 0.01, f"gain {gain:.3f} s, {detail}")
     if "brake_balance" in res:
         r = res["brake_balance"]

@@ -17,16 +17,18 @@ Formulation (sections II and IV of the paper, with the choices of OCP_NOTES):
   OCP_NOTES), track limits with the car's half width. With ``ModelOptions(brakes="ideal")``
   the torques are whole wheel torques bounded below by ``brake_torque_max`` (the earlier
   model, for comparison);
-* controls a driver could apply: the objective adds ``control_rate_weight`` times the
-  integral over time of the squared control rates, each divided by its reference rate
-  (:data:`CONTROL_RATE_REF`: steering input 2 rad/s, motor torque 2000 N m/s, brake demand
-  5000 N m/s), so that a control moving at its reference rate for a whole lap would cost that
-  fraction of the lap. The default 1e-3 removes the node-to-node chatter of the steering
-  (Norisring: total variation of the steering input, nodes and midpoints, 1.34x that of the
-  racing line's kinematic steering without it, 1.05x with it) for 0.007% of lap time; the
-  reported ``lap_time_s`` excludes the penalty, ``objective`` includes it, and the gradient
-  is the lap time's (the multipliers give the objective's; :meth:`LapTimeProblem._lap_gradient`
-  takes the penalty's share out through the KKT sensitivity);
+* controls a driver could apply: the objective adds ``control_rate_weight`` (default
+  :data:`CONTROL_RATE_WEIGHT` = 5e-3) times the integral over time of the squared control
+  rates, each divided by its reference rate (:data:`CONTROL_RATE_REF`: steering input 2 rad/s,
+  motor torque 25 kN m/s and brake demand 50 kN m/s, the actuators' own speed), so that a
+  control moving at its reference rate for a whole lap would cost that fraction of the lap.
+  Without it the optimal steering zig-zags between nodes and midpoints where a turn-in is
+  faster than the mesh resolves (steering total variation on Norisring / Catalunya / Monza /
+  Nuerburgring 1.34 / 2.1 / 2.4 / 2.1x that of the racing line's kinematic steering); with it
+  0.87 / 1.34 / 1.33 / 1.29x for 0.009-0.013% of lap time (HS 20 m). The reported
+  ``lap_time_s`` excludes the penalty, ``objective`` includes it, and the gradient is the lap
+  time's (the multipliers give the objective's; :meth:`LapTimeProblem._lap_gradient` takes
+  the penalty's share out through the KKT sensitivity);
 * initial guess: the QSS speed profile with the static ride height, the kinematic steering and
   the torque of the QSS acceleration, and generalised accelerations that agree with the
   guess's own motion (central differences in time), so that the force imbalance of a static
@@ -195,9 +197,11 @@ class LapTimeProblem:
     ``max_iter``, ``max_wall_time`` [s], ``mu_strategy`` (IPOPT's barrier update:
     "monotone" by default; "adaptive" took 15-35% fewer iterations on closed circuits but
     converged to a 2% slower local optimum on a standing-start straight, and is retried with
-    "monotone" when it fails), ``model_options`` (:class:`~fullmodel.model.ModelOptions`: force
-    points, brake model), ``control_rate_weight`` and ``control_rate_ref`` (the smoothing term,
-    module docstring).
+    "monotone" when it fails), ``mu_init`` (1e-2: from IPOPT's 0.1 the first barrier problem,
+    with its ~16,000 inequality terms, outweighs a 100 s lap and walks a nearly feasible
+    start towards the analytic centre: Catalunya stuck at 162 s), ``model_options``
+    (:class:`~fullmodel.model.ModelOptions`: force points, brake model),
+    ``control_rate_weight`` and ``control_rate_ref`` (the smoothing term, module docstring).
     """
 
     def __init__(

@@ -210,9 +210,9 @@ def test_brake_balance_gradient_is_the_lap_time_gradient(braking_problem):
     plus smoothing; the result carries the lap's own gradient (the smoothing's dependence taken
     out through the KKT sensitivity). It agrees with central differences of two solves to 2%
     (measured 0.25% and 0.18% with steps 0.001 and 0.02; the lap bends where a motor's
-    regeneration saturates, so wider steps are biased: 1.5% at 0.002, 5% at 0.004), where the objective's gradient differs from the lap's by more than 10%
-    (a check that the correction is needed: here the lap gradient is small, the regeneration
-    re-balancing most of the braking)."""
+    regeneration saturates, so wider steps are biased: 1.5% at 0.002, 5% at 0.004), where the
+    objective's gradient differs from the lap's by more than 10% (the correction is needed:
+    here the lap gradient is small, the regeneration re-balancing most of the braking)."""
     centre = braking_problem.solve({"brake_balance": 0.72})
     assert centre.success, centre.status
     for name, h in (("brake_balance", 0.001), ("gear_ratio", 0.02)):
