@@ -15,7 +15,8 @@ regeneration: the default) and with the paper's printed eq. (35) and ideal brake
 table says whether each finding holds and which modelling choice decides it.
 
 Run: ``.venv/bin/python bench/paper_findings.py [--model physical|paper|both]`` (about an
-hour per model on one core). Writes ``bench/results/paper_findings.json`` and prints the table.
+hour per model on one core; the two models can run in two processes at once). Writes
+``bench/results/paper_findings_<model>.json`` and prints the table of what is there.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from fullmodel.model import ModelOptions  # noqa: E402
 from fullmodel.vehicle import CATALOGUE  # noqa: E402
 
 TRACK, SPACING = "nuerburgring", 20.0
-OUT = Path(__file__).resolve().parent / "results" / "paper_findings.json"
+RESULTS = Path(__file__).resolve().parent / "results"
 MODELS = {
     "physical": ModelOptions(),
     "paper": ModelOptions(reaction_torque="paper-eq35", brakes="ideal"),
@@ -179,20 +180,29 @@ def findings(res: dict) -> dict:
     return out
 
 
+def _out(label: str) -> Path:
+    return RESULTS / f"paper_findings_{label}.json"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", choices=["physical", "paper", "both"], default="both")
+    parser.add_argument("--table", action="store_true", help="only print the table")
     args = parser.parse_args()
-    results = json.loads(OUT.read_text()) if OUT.exists() else {}
-    for label in (["physical", "paper"] if args.model == "both" else [args.model]):
-        results[label] = {}
+    for label in [] if args.table else (
+            ["physical", "paper"] if args.model == "both" else [args.model]):
+        results: dict = {}
 
-        def record(key, value, label=label):
-            results[label][key] = value
-            OUT.parent.mkdir(parents=True, exist_ok=True)
-            OUT.write_text(json.dumps(results, indent=2))
+        def record(key, value, results=results, label=label):
+            results[key] = value
+            RESULTS.mkdir(parents=True, exist_ok=True)
+            tmp = _out(label).with_suffix(".tmp")
+            tmp.write_text(json.dumps(results, indent=2))
+            tmp.replace(_out(label))
 
         study(label, MODELS[label], record)
+    results = {label: json.loads(_out(label).read_text()) if _out(label).exists() else {}
+               for label in MODELS}
     table = {label: findings(results.get(label, {})) for label in MODELS}
     print(f"\n{TRACK}, Hermite-Simpson {SPACING:g} m")
     print("| finding | physical model | paper's eq. 35, ideal brakes | decided by |")
