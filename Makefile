@@ -17,8 +17,9 @@ $(BIN)/.installed: pyproject.toml
 
 venv: $(BIN)/.installed
 
+# outputs of every command default to ./chicane-output/ (ignored by git)
 demo: venv
-	$(BIN)/chicane demo --out demo-output
+	$(BIN)/chicane demo
 
 test: venv
 	$(BIN)/python -m pytest -q
@@ -37,5 +38,10 @@ lint: venv
 bench: venv
 	$(BIN)/python bench/bench_tire.py
 
+# everything a command, a test or a benchmark may leave behind (bench/results/ holds the
+# benchmarks' JSON: their figures are quoted in the README)
 clean:
-	rm -rf $(VENV) demo-output .pytest_cache
+	rm -rf $(VENV) chicane-output demo-output .pytest_cache .ruff_cache bench/results \
+		build *.egg-info
+	rm -f tmp_casadi_* jit_*.c *.o *.so
+	find . -name __pycache__ -type d -prune -not -path './.venv/*' -exec rm -rf {} +

@@ -25,7 +25,24 @@ __all__ = ["run_campaign", "campaign_status", "export_campaign", "finish_campaig
            "train_surrogates", "default_dir", "load_study"]
 
 
+_PACKAGES = ("fullmodel", "surrogates", "explore", "campaigns")
+#: the one place outputs go when the user names none (relative to the working directory)
+OUTPUT_ROOT = Path("chicane-output")
+
+
+def inside_package(path) -> bool:
+    """Whether ``path`` lies inside one of chicane's installed (or editable) packages."""
+    path = Path(path).resolve()
+    root = Path(__file__).resolve().parent.parent
+    return any(path.is_relative_to(root / pkg) for pkg in _PACKAGES)
+
+
 def default_dir(spec: CampaignSpec) -> Path:
+    """Beside the user's own spec, by its name; for a spec inside the package (a preset, also
+    when named by its path) ``./chicane-output/NAME``: nothing is ever written into the
+    package."""
+    if inside_package(spec.path):
+        return Path.cwd() / OUTPUT_ROOT / spec.name
     return Path(spec.path).parent / spec.name
 
 
@@ -225,9 +242,47 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
     return out
 
 
+#: model kinds cross-validated for the report and what-if; the best R2 is used
+SURROGATE_CANDIDATES = ("deep-ensemble", "gradient-gp", "gaussian-process")
+
+
+def lap_outliers(y: np.ndarray) -> np.ndarray:
+    """Laps far slower than the rest: above Tukey's far-out fence, Q3 + 3 IQR.
+
+    A campaign's feasible laps cluster within a second or two; one design that only just
+    solves (a motor at its limit on every straight) can be many seconds slower and pulls a
+    smooth model's fit over the whole box. Such laps stay in the table and in the feasibility
+    classifier's data; the regression model is fitted without them and the report names them.
+    Only the slow side is fenced: a fast lap is what a campaign looks for.
+    """
+    y = np.asarray(y, dtype=float)
+    if len(y) < 8:
+        return np.zeros(len(y), dtype=bool)
+    q1, q3 = np.percentile(y, [25, 75])
+    return y > q3 + 3.0 * max(q3 - q1, 1e-9)
+
+
+def _candidate(kind: str, box, spec):
+    import surrogates as S  # noqa: N812
+
+    if kind == "deep-ensemble":
+        return S.DeepEnsemble(box, target=TARGET, seed=spec.seed, **dict(spec.surrogate))
+    if kind == "gradient-gp":
+        return S.GradientGP(box, target=TARGET, seed=spec.seed)
+    return S.GaussianProcessSurrogate(box, target=TARGET, seed=spec.seed)
+
+
 def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
-    """Fit the lap-time ensemble and the feasibility classifier on the campaign's results,
-    cross-validate the ensemble, save both (pickle + numpy-only export for what-if)."""
+    """Fit the lap-time model and the feasibility classifier on the campaign's results.
+
+    With at least 10 feasible solves every kind of :data:`SURROGATE_CANDIDATES` is
+    cross-validated (5 folds, the same folds for all) and the one with the best R2 is saved
+    as ``surrogates/lap_time.npz`` for the report and what-if; laps beyond
+    :func:`lap_outliers` are left out of the regression. The deep ensemble is also exported
+    numpy-only (``lap_time.lite.npz``) so that a what-if answered by it needs no torch. Files
+    are ``.npz`` + JSON, never pickle. Returns the chosen model's cross-validation (with the
+    candidates' scores under ``"candidates"``), or None with too few solves.
+    """
     import surrogates as S  # noqa: N812
 
     study = study or load_study(folder)
@@ -239,29 +294,54 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     if len(feas) < 5:
         print(f"surrogates: {len(feas)} feasible solves, too few to train (need 5)")
         return None
-    opts = dict(spec.surrogate)
-    model = S.DeepEnsemble(box, target=TARGET, seed=spec.seed, **opts).fit(data)
+    outlier = np.zeros(len(data), dtype=bool)
+    outlier[np.flatnonzero(data["feasible"].to_numpy())] = lap_outliers(feas[TARGET].to_numpy())
+    regression = data[~outlier]
+    n_reg = int(regression["feasible"].sum())
+    outlier_trials = [int(t) for t in data.loc[outlier, "trial"]]
+    scores: dict = {}
+    if n_reg >= 10:
+        for kind in SURROGATE_CANDIDATES:
+            try:
+                cv = S.cross_validate(_candidate(kind, box, spec), regression,
+                                      folds=min(5, n_reg), seed=spec.seed)
+            except (S.SurrogateError, RuntimeError, ValueError) as exc:  # a kind that cannot fit
+                print(f"surrogate {kind}: not cross-validated ({exc})")
+                continue
+            scores[kind] = cv.to_dict()
+        chosen = max(scores, key=lambda k: scores[k]["r2"]) if scores else "deep-ensemble"
+    else:
+        chosen = "deep-ensemble"
+    ensemble = _candidate("deep-ensemble", box, spec).fit(regression)
+    model = ensemble if chosen == "deep-ensemble" else _candidate(chosen, box, spec).fit(
+        regression)
     clf = S.FeasibilityClassifier(box, seed=spec.seed).fit(data)
-    cv = None
-    if len(feas) >= 10:
-        cv = S.cross_validate(S.DeepEnsemble(box, target=TARGET, seed=spec.seed, **opts), data,
-                              folds=min(5, len(feas)))
+    validation = dict(scores.get(chosen, {}))
+    if validation:
+        validation["candidates"] = {k: {m: v[m] for m in ("r2", "rmse", "kendall_tau",
+                                                          "coverage90")}
+                                    for k, v in scores.items()}
+    validation["outlier_trials"] = outlier_trials
     out = folder.root / "surrogates"
-    validation = cv.to_dict() if cv else {}
-    model.save(out / "lap_time.pkl", validation=validation)
-    clf.save(out / "feasibility.pkl")
+    model.save(out / "lap_time.npz", validation=validation)
+    clf.save(out / "feasibility.npz")
     best_row = frame[frame["feasible"]].sort_values(TARGET).iloc[0]
     from .table import choices_of
 
     best = {n: (best_row[n] if not isinstance(best_row[n], np.floating) else float(best_row[n]))
             for n in box.names}
-    model.export_lite(out / "lap_time.lite.npz", classifier=clf, meta={
+    ensemble.export_lite(out / "lap_time.lite.npz", classifier=clf, meta={
         "best_design": best, "best_lap_time_s": float(best_row[TARGET]),
         "best_trial": int(best_row["trial"]), "choices": choices_of(spec),
-        "cv": validation, "campaign": spec.name})
+        "cv": validation if chosen == "deep-ensemble" else scores.get("deep-ensemble", {}),
+        "model": chosen, "chosen_cv": validation, "campaign": spec.name})
     (out / "cv.json").write_text(json.dumps(validation, indent=2))
-    if cv:
-        print(f"surrogate: {cv}")
+    if scores:
+        print("surrogates (cross-validated R2): " + ", ".join(
+            f"{k} {v['r2']:.3f}" for k, v in scores.items()) + f"; using {chosen}")
+    if outlier_trials:
+        print(f"surrogates: trials {outlier_trials} left out of the regression (laps beyond "
+              "Q3 + 3 IQR)")
     return validation
 
 

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from fullmodel.errors import ChicaneError
+from surrogates.box import SurrogateError  # surrogates imports nothing of ours (DESIGN.md)
 
 __all__ = ["main"]
 
@@ -64,17 +65,16 @@ def _design_list(args) -> int:
 
 
 def _parse_sets(items) -> dict:
+    """``--set name=value`` items, each checked against the catalogue (name, number, range)."""
     from fullmodel.errors import VehicleError
+    from fullmodel.vehicle import check_design_value
 
     design = {}
     for item in items or []:
         name, sep, value = item.partition("=")
         if not sep or not name:
             raise VehicleError(f"--set {item!r}: expected name=value, e.g. --set gear_ratio=8.5")
-        try:
-            design[name.strip()] = float(value)
-        except ValueError:
-            design[name.strip()] = value.strip()
+        design[name.strip()] = check_design_value(name.strip(), value.strip(), where="--set")
     return design
 
 
@@ -223,13 +223,11 @@ def _resolve_spec(ref: str) -> Path:
 
 
 def _campaign_run(args) -> int:
-    from campaigns.campaign import run_campaign
-    from campaigns.spec import PRESET_DIR, load_spec
+    from campaigns.campaign import default_dir, run_campaign
+    from campaigns.spec import load_spec
 
     spec_path = _resolve_spec(args.spec)
-    root = args.dir
-    if root is None and spec_path.parent == PRESET_DIR:
-        root = Path.cwd() / load_spec(spec_path).name  # presets live in the package
+    root = args.dir or default_dir(load_spec(spec_path))
     folder = run_campaign(spec_path, root=root, workers=args.workers, storage_url=args.storage,
                           budget=args.budget, hours=args.hours, refine=not args.no_refine,
                           report=args.report)
@@ -240,12 +238,11 @@ def _campaign_run(args) -> int:
 def _campaign_create(args) -> int:
     from campaigns.campaign import default_dir, load_study
     from campaigns.folder import CampaignFolder
-    from campaigns.spec import PRESET_DIR, load_spec
+    from campaigns.spec import load_spec
 
     spec_path = _resolve_spec(args.spec)
     spec = load_spec(spec_path)
-    root = Path(args.dir) if args.dir else (
-        Path.cwd() / spec.name if spec_path.parent == PRESET_DIR else default_dir(spec))
+    root = Path(args.dir) if args.dir else default_dir(spec)
     folder = CampaignFolder.create_or_open(spec, root, args.storage)
     study = load_study(folder, args.storage)
     if args.budget is not None or args.hours is not None:
@@ -350,6 +347,8 @@ def _whatif(args) -> int:
         lap, _ = ev.solve(params)
         out["solved_lap_time_s"] = lap
         out["surrogate_error_s"] = out["lap_time_s"] - lap
+    if "warning" in out:
+        print(f"chicane: warning: {out['warning']}", file=sys.stderr)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -358,33 +357,52 @@ def _whatif(args) -> int:
                                  for k, v in d.items()))
     print(f"predicted lap time {out['lap_time_s']:.3f} s +- {out['lap_time_std_s']:.3f} s "
           f"(1 sigma), P(feasible) {out['p_feasible']:.2f}, "
-          f"{out['delta_to_best_s']:+.3f} s vs the best design")
+          f"{out['delta_to_best_s']:+.3f} s vs the best lap solved ({out['best_lap_time_s']:.3f} s"
+          f", trial {out.get('best_trial')})")
     if "solved_lap_time_s" in out:
         print(f"full solve: {out['solved_lap_time_s']:.3f} s; surrogate error "
               f"{out['surrogate_error_s']:+.3f} s")
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """Every (sub)command shows its defaults in ``--help`` and accepts ``--debug`` after the
+    subcommand as well as before it (``chicane solve ... --debug``)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+        # SUPPRESS: a subcommand's parser leaves the top-level value alone unless given
+        self.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                          help="show the traceback of an error instead of one line")
+
+
+#: where commands write when no --out/--dir is given: one place, outside the source tree
+OUTPUT_ROOT = Path("chicane-output")  # the same as campaigns.campaign.OUTPUT_ROOT
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="chicane", description="Race-car design by minimum-lap-time optimal control."
+    parser = _Parser(
+        prog="chicane", description="Race-car design by minimum-lap-time optimal control.",
+        epilog=f"Outputs go to ./{OUTPUT_ROOT}/ unless --out or --dir says otherwise.",
     )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.set_defaults(debug=False)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     tire = sub.add_parser("tire", help="inspect tire property files").add_subparsers(
         dest="tire_command", required=True
     )
     show = tire.add_parser("show", help="summary and a PNG of Fx and Fy curves")
     show.add_argument("file", help="a .tir file")
-    show.add_argument("--out", default=".", help="folder for the PNG (default: .)")
+    show.add_argument("--out", default=str(OUTPUT_ROOT / "tire"), help="folder for the PNG")
     show.set_defaults(func=_tire_show)
 
     vehicle = sub.add_parser("vehicle", help="inspect vehicle presets").add_subparsers(
         dest="vehicle_command", required=True
     )
     vshow = vehicle.add_parser("show", help="parameters of a preset with their sources")
-    vshow.add_argument("preset", nargs="?", default="yu2018-f3-electric")
+    vshow.add_argument("preset", nargs="?", default="yu2018-f3-electric",
+                       help="preset name or vehicle TOML file")
     vshow.set_defaults(func=_vehicle_show)
 
     design = sub.add_parser("design", help="the design-variable catalogue").add_subparsers(
@@ -397,21 +415,24 @@ def _parser() -> argparse.ArgumentParser:
     )
     tshow = track.add_parser("show", help="summary and a PNG of a track")
     tshow.add_argument("track", help="built-in name (nuerburgring, chicane-short, ...) or CSV file")
-    tshow.add_argument("--out", default=".", help="folder for the PNG")
+    tshow.add_argument("--out", default=str(OUTPUT_ROOT / "track"), help="folder for the PNG")
     tshow.set_defaults(func=_track_show)
 
     solve = sub.add_parser("solve", help="one full minimum-lap-time solve")
     solve.add_argument("--track", default="nuerburgring",
                        help="built-in track or CSV file (default: nuerburgring, the paper's)")
-    solve.add_argument("--vehicle", default="yu2018-f3-electric")
+    solve.add_argument("--vehicle", default="yu2018-f3-electric",
+                       help="preset name or vehicle TOML file")
     solve.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
     solve.add_argument("--spacing", type=float, default=20.0, help="mesh spacing [m]")
     solve.add_argument(
-        "--scheme", default="hermite-simpson", choices=["hermite-simpson", "trapezoidal"]
+        "--scheme", default="hermite-simpson", choices=["hermite-simpson", "trapezoidal"],
+        help="collocation scheme of the direct transcription"
     )
     solve.add_argument("--free", help="design variables to refine, comma separated")
-    solve.add_argument("--json", help="write the result summary here")
-    solve.add_argument("--plot", help="folder for the paper's figures")
+    solve.add_argument("--json", help="write the result summary to this JSON file")
+    solve.add_argument("--plot", help="folder for the paper's figures (racing line, speed, "
+                       "loads, tire forces)")
     solve.add_argument("--time-limit", type=float, default=1800.0, help="solver wall time [s]")
     solve.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
     _add_model_arguments(solve)
@@ -421,11 +442,13 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "maneuver",
         choices=["step_steer", "swept_sine", "acceleration", "braking", "constant_radius", "bump"],
+        help="open-loop manoeuvre",
     )
     sim.add_argument("--vehicle", default="yu2018-f3-electric", help="preset name or TOML file")
     sim.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
     sim.add_argument("--dt", type=float, default=0.01, help="output step [s]")
-    sim.add_argument("--out", default=".", help="folder for the CSV and PNG")
+    sim.add_argument("--out", default=str(OUTPUT_ROOT / "simulate"),
+                     help="folder for the CSV and PNG")
     _add_model_arguments(sim)
     sim.set_defaults(func=_simulate)
 
@@ -433,7 +456,8 @@ def _parser() -> argparse.ArgumentParser:
         dest="campaign_command", required=True)
     crun = camp.add_parser("run", help="create or resume a campaign and run it")
     crun.add_argument("spec", help="campaign TOML file or preset name (see campaign presets)")
-    crun.add_argument("--dir", help="campaign folder (default: beside the spec, by name)")
+    crun.add_argument("--dir", help="campaign folder (default: beside your spec, by its name; "
+                      f"for a packaged preset ./{OUTPUT_ROOT}/NAME)")
     crun.add_argument("--workers", type=int, help="worker processes on this machine")
     crun.add_argument("--storage", help="Optuna storage URL (default: journal in the folder)")
     crun.add_argument("--budget", type=int, help="total number of solves")
@@ -443,7 +467,8 @@ def _parser() -> argparse.ArgumentParser:
     crun.set_defaults(func=_campaign_run)
     ccre = camp.add_parser("create", help="create a campaign (and its database schema) once")
     ccre.add_argument("spec", help="campaign TOML file or preset name")
-    ccre.add_argument("--dir", help="campaign folder (default: beside the spec, by name)")
+    ccre.add_argument("--dir", help="campaign folder (default: beside your spec, by its name; "
+                      f"for a packaged preset ./{OUTPUT_ROOT}/NAME)")
     ccre.add_argument("--storage", help="storage URL, e.g. postgresql://user@host/db")
     ccre.add_argument("--budget", type=int, help="total number of solves")
     ccre.add_argument("--hours", type=float, help="wall-clock budget [h] from now")
@@ -454,26 +479,31 @@ def _parser() -> argparse.ArgumentParser:
     cwork.add_argument("--storage", help="storage URL of the campaign")
     cwork.add_argument("--study", help="join campaign STUDY from --storage (another machine)")
     cwork.set_defaults(func=_campaign_worker)
-    cver = camp.add_parser("verify", help="check every stored solve against its checksum")
-    cver.add_argument("dir")
-    cver.add_argument("--storage")
+    cver = camp.add_parser(
+        "verify", help="check every stored solve against its checksum",
+        description="Check every stored solve against its checksum. Exit status 0 when all "
+                    "are intact, 1 when a corrupt result is found (it is queued to be solved "
+                    "again unless --no-requeue), 2 on bad input.")
+    cver.add_argument("dir", help="campaign folder")
+    cver.add_argument("--storage", help="storage URL of the campaign (default: the folder's)")
     cver.add_argument("--no-requeue", action="store_true",
                       help="report only; do not queue corrupt results to be solved again")
     cver.set_defaults(func=_campaign_verify)
     cstat = camp.add_parser("status", help="table of a campaign's trials")
-    cstat.add_argument("dir")
-    cstat.add_argument("--storage")
+    cstat.add_argument("dir", help="campaign folder")
+    cstat.add_argument("--storage", help="storage URL of the campaign (default: the folder's)")
     cstat.set_defaults(func=_campaign_status)
     cexp = camp.add_parser("export", help="every trial as CSV or Parquet")
-    cexp.add_argument("dir")
+    cexp.add_argument("dir", help="campaign folder")
     cexp.add_argument("--out", help="output file (default: DIR/trials.csv)")
-    cexp.add_argument("--format", choices=["csv", "parquet"])
-    cexp.add_argument("--storage")
+    cexp.add_argument("--format", choices=["csv", "parquet"],
+                      help="file format (default: from --out's suffix, else csv)")
+    cexp.add_argument("--storage", help="storage URL of the campaign (default: the folder's)")
     cexp.set_defaults(func=_campaign_export)
     crep = camp.add_parser("report", help="HTML report with figures")
-    crep.add_argument("dir")
+    crep.add_argument("dir", help="campaign folder (the report goes to DIR/report/)")
     crep.add_argument("--baseline", help="another campaign folder to compare convergence with")
-    crep.add_argument("--storage")
+    crep.add_argument("--storage", help="storage URL of the campaign (default: the folder's)")
     crep.set_defaults(func=_campaign_report)
     camp.add_parser("presets", help="list the packaged campaign presets").set_defaults(
         func=_campaign_presets)
@@ -486,7 +516,8 @@ def _parser() -> argparse.ArgumentParser:
     wif.set_defaults(func=_whatif)
 
     demo = sub.add_parser("demo", help="run the main job on built-in defaults")
-    demo.add_argument("--out", default="demo-output", help="output folder")
+    demo.add_argument("--out", default=str(OUTPUT_ROOT), help="output folder (the campaign "
+                      "goes to OUT/demo)")
     demo.add_argument("--workers", type=int, default=2, help="worker processes")
     demo.set_defaults(func=_demo)
     return parser
@@ -496,7 +527,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return args.func(args)
-    except ChicaneError as exc:
+    except (ChicaneError, SurrogateError) as exc:
         if args.debug:
             raise
         print(f"chicane: error: {exc}", file=sys.stderr)

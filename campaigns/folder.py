@@ -9,7 +9,7 @@ Layout::
     DIR/solves/trial-000012.{json,parquet,npz}   every solve, written before it is reported
                                (with an RDB storage: a checked local cache of the database's
                                ``chicane_artifact`` rows; see artifacts.py)
-    DIR/surrogates/            trained models (pickle + numpy-only export for what-if)
+    DIR/surrogates/            trained models (.npz + JSON, never pickle; numpy-only export)
     DIR/logs/, DIR/report/
 
 The study itself carries what every worker on every machine must agree on, as study user

@@ -190,25 +190,47 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
 
     # -- surrogate
     cv_path = folder.root / "surrogates" / "cv.json"
-    model_path = folder.root / "surrogates" / "lap_time.pkl"
+    model_path = folder.root / "surrogates" / "lap_time.npz"
     if not model_path.exists():
         train_surrogates(folder, study)
     model = S.load(model_path, box=surrogate_box(spec)) if model_path.exists() else None
     cv = json.loads(cv_path.read_text()) if cv_path.exists() else {}
     parts.append("<h2>Surrogate accuracy</h2>")
+    from .whatif import MIN_R2, usability_warning
+
+    warning = usability_warning(cv) if model is not None else (
+        "too few feasible solves to train a surrogate")
     if model is None:
         parts.append("<p>Too few feasible solves to train a surrogate.</p>")
-    elif cv:
-        parts.append(f"<p>Deep ensemble ({model.params['n_members']} members, gradients "
-                     f"{'used' if model.metadata.get('used_gradients') else 'not used'}), "
-                     f"{cv['folds']}-fold cross-validation on {cv['n']} feasible solves: "
+    elif cv and "r2" in cv:
+        parts.append(f"<p>Chosen by {cv['folds']}-fold cross-validation on {cv['n']} feasible "
+                     f"solves: <b>{html.escape(model.kind)}</b> (gradients "
+                     f"{'used' if model.metadata.get('used_gradients') else 'not used'}): "
                      f"R<sup>2</sup> {cv['r2']:.4f}, RMSE {cv['rmse']:.4g} s, Kendall tau "
                      f"{cv['kendall_tau']:.3f}, 90% interval coverage "
-                     f"{100 * cv['coverage90']:.0f}%. Sobol indices and partial dependence "
-                     "below are as good as these numbers.</p>")
+                     f"{100 * cv['coverage90']:.0f}%.</p>")
+        cand = cv.get("candidates", {})
+        if cand:
+            parts.append(_table(pd.DataFrame(
+                [(k, v["r2"], v["rmse"], v["kendall_tau"], v["coverage90"])
+                 for k, v in cand.items()],
+                columns=["model", "R2", "RMSE [s]", "Kendall tau", "90% coverage"])))
     else:
-        parts.append("<p>Fewer than 10 feasible solves: not cross-validated; treat the "
-                     "Sobol indices and partial dependence as indicative only.</p>")
+        parts.append("<p>Fewer than 10 feasible solves: not cross-validated.</p>")
+    if cv.get("outlier_trials"):
+        parts.append(f"<p>Left out of the regression as far slower than the rest (beyond "
+                     f"Q3 + 3 IQR of the feasible laps): trials {cv['outlier_trials']}.</p>")
+    if warning:
+        # the first lines of the report say it, and nothing below is drawn from that model
+        parts.insert(2, f'<p class="warn"><b>Surrogate not usable:</b> {html.escape(warning)}. '
+                        f"Sobol indices, partial dependence and what-if answers need a "
+                        f"cross-validated R<sup>2</sup> of at least {MIN_R2}; they are not shown "
+                        "here. fANOVA and the local gradients below come from the solves "
+                        "themselves.</p>")
+        model = None
+    else:
+        parts.append("<p>Sobol indices and partial dependence below are drawn from this "
+                     "model.</p>")
 
     # -- importance
     best = {"params": dict(best_trial.params), "gradient": best_trial.user_attrs.get("gradient")}
@@ -275,7 +297,8 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     parts.append(_table(frame[cols]))
     style = ("<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
              "table.t{border-collapse:collapse}table.t td,table.t th{padding:2px 8px;"
-             "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}</style>")
+             "border-bottom:1px solid #ddd;text-align:right}img{max-width:100%}"
+             ".warn{background:#fee;border:1px solid #c00;padding:6px}</style>")
     page = out / "index.html"
     page.write_text(f"<html><head><meta charset='utf-8'><title>{html.escape(spec.name)}</title>"
                     f"{style}</head><body>{''.join(parts)}</body></html>")

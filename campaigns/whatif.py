@@ -1,4 +1,4 @@
-"""What-if queries answered by a campaign's surrogate, with numpy alone (no torch import).
+"""What-if queries answered by a campaign's surrogate (numpy alone when it is the ensemble).
 
 ``whatif(DIR, gear_ratio=8.5)`` starts from the campaign's best design, applies the given
 values and returns the predicted lap time, its standard deviation, the probability that the
@@ -11,6 +11,9 @@ import difflib
 from pathlib import Path
 
 import numpy as np
+
+from fullmodel.errors import UnknownNameError, VehicleError
+from fullmodel.vehicle.design import check_design_value
 
 from .errors import CampaignError
 
@@ -42,14 +45,14 @@ def whatif(root, **values) -> dict:
                                     f"{choices[name]}")
             design[name] = float(choices[name].index(value))
             continue
-        try:
-            x = float(value)
-        except (TypeError, ValueError):
-            raise CampaignError(f"what-if: {name} = {value!r}; expected a number") from None
         v = model.box.variables[model.box.names.index(name)]
-        if not v.low <= x <= v.high:
-            raise CampaignError(f"what-if: {name} = {x:g} lies outside the campaign's box "
-                                f"[{v.low:g}, {v.high:g}]; the surrogate would extrapolate")
+        try:
+            x = check_design_value(name, value, low=v.low, high=v.high, where="what-if:")
+        except UnknownNameError:  # a campaign variable the catalogue lacks: plain check
+            x = float(value)
+        except VehicleError as exc:
+            raise CampaignError(f"{exc} of the campaign's box (the surrogate would "
+                                "extrapolate)") from None
         design[name] = x
     for name, ch in choices.items():  # stored best designs hold the category's name
         if isinstance(best.get(name), str):
@@ -59,10 +62,42 @@ def whatif(root, **values) -> dict:
     X = np.array([[float(design[n]) for n in model.box.names],
                   [float(best[n]) for n in model.box.names]])
     mean, std, p = model.predict(X)
+    chosen = meta.get("model", "deep-ensemble")
+    if chosen != "deep-ensemble":  # cross-validation chose another kind: ask it (needs torch)
+        import surrogates as S  # noqa: N812
+
+        reg = S.load(Path(root) / "surrogates" / "lap_time.npz", box=model.box)
+        mean, std = reg.predict(X)
     shown = {n: (choices[n][int(round(design[n]))] if n in choices else float(design[n]))
              for n in model.box.names}
-    return {"design": shown, "lap_time_s": float(mean[0]), "lap_time_std_s": float(std[0]),
-            "p_feasible": float(p[0]), "best_lap_time_s": float(meta["best_lap_time_s"]),
-            "predicted_best_lap_time_s": float(mean[1]),
-            "delta_to_best_s": float(mean[0] - mean[1]),
-            "surrogate_cv": meta.get("cv", {})}
+    best_solved = float(meta["best_lap_time_s"])
+    out = {"design": shown, "lap_time_s": float(mean[0]), "lap_time_std_s": float(std[0]),
+           "p_feasible": float(p[0]), "best_lap_time_s": best_solved,
+           "best_trial": meta.get("best_trial"),
+           "predicted_best_lap_time_s": float(mean[1]),
+           # against the best lap actually solved (the number an engineer compares with)
+           "delta_to_best_s": float(mean[0]) - best_solved,
+           # against the surrogate's own prediction at the best design (cancels its bias there)
+           "delta_to_predicted_best_s": float(mean[0] - mean[1]),
+           "surrogate": chosen,
+           "surrogate_cv": meta.get("chosen_cv", meta.get("cv", {}))}
+    warning = usability_warning(out["surrogate_cv"])
+    if warning:
+        out["warning"] = warning
+    return out
+
+
+#: cross-validated R2 below which a surrogate's answers are flagged as not usable
+MIN_R2 = 0.9
+
+
+def usability_warning(cv: dict) -> str | None:
+    """A one-line warning when the surrogate is not cross-validated or its R2 < ``MIN_R2``."""
+    if not cv or "r2" not in cv:
+        return ("the surrogate is not cross-validated (fewer than 10 feasible solves): treat "
+                "its answers as indicative only")
+    if cv.get("r2", 0.0) < MIN_R2:
+        return (f"the surrogate's cross-validated R2 is {cv['r2']:.2f} (RMSE {cv['rmse']:.3g} s)"
+                f", below {MIN_R2}: its answers are not reliable; solve the design instead "
+                "(--solve)")
+    return None

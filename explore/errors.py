@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from fullmodel.errors import ChicaneError
+
 __all__ = ["ExploreError", "Infeasible", "SolveFailed"]
 
 
-class ExploreError(ValueError):
+class ExploreError(ChicaneError, ValueError):
     """Bad input to the exploration loop (space, budget, sampler name...)."""
 
 

@@ -14,6 +14,7 @@ _EXPORTS = {
     "vehicle": "fullmodel.vehicle",
     "load_vehicle": "fullmodel.vehicle",
     "apply_design": "fullmodel.vehicle",
+    "check_design_value": "fullmodel.vehicle",
     "design_variable": "fullmodel.vehicle",
     "CATALOGUE": "fullmodel.vehicle",
     "ChicaneError": "fullmodel.errors",

@@ -47,7 +47,7 @@ import numpy as np
 from fullmodel import aero, brakes, chassis, corner, forces, powertrain, suspension
 from fullmodel.errors import UnknownNameError, VehicleError, close_matches_hint
 from fullmodel.tire import MagicFormula
-from fullmodel.vehicle import CATALOGUE, Vehicle
+from fullmodel.vehicle import CATALOGUE, Vehicle, check_design_value
 
 __all__ = [
     "STATE_NAMES",
@@ -710,7 +710,7 @@ class VehicleModel:
                     f"{name!r} is not a parameter of this model; its parameters are "
                     f"{', '.join(self.design_variables) or '(none)'}"
                 )
-            p[self.design_variables.index(name)] = float(value)
+            p[self.design_variables.index(name)] = check_design_value(name, value)
         return p
 
     def design_state(self, speed: float = 0.0, design: dict | None = None) -> np.ndarray:

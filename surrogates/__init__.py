@@ -23,6 +23,7 @@ _EXPORTS = {
     "DeepEnsemble": "surrogates.ensemble",
     "FeasibilityClassifier": "surrogates.ensemble",
     "load": "surrogates.io",
+    "registry": "surrogates.io",
     "gradient_column": "surrogates.table",
     "CVReport": "surrogates.validation",
     "cross_validate": "surrogates.validation",

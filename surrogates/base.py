@@ -6,6 +6,7 @@ import numpy as np
 from scipy.stats import norm
 
 from .box import DesignBox, SurrogateError
+from .io import Persistent
 from .table import TrainingData, prepare_regression
 
 __all__ = ["Surrogate"]
@@ -13,14 +14,12 @@ __all__ = ["Surrogate"]
 Z90 = float(norm.ppf(0.95))
 
 
-class Surrogate:
+class Surrogate(Persistent):
     """Base class. Subclasses implement ``_fit(data)`` and ``_predict_unit(U) -> (mean, std)``.
 
     Inputs to ``predict``/``gradient`` may be a DataFrame with the box's columns, a dict of
     name to value(s), or an ``(n, d)`` array in the box's order, all in physical units.
     """
-
-    kind = "surrogate"
 
     def __init__(self, box: DesignBox, *, target: str = "lap_time",
                  gradients: bool | str = "auto", feasible_column: str | None = "feasible",

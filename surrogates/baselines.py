@@ -39,17 +39,19 @@ class GaussianProcessSurrogate(Surrogate):
         super().__init__(box, **base, **_check("GaussianProcessSurrogate", kwargs, self._DEFAULTS))
         self.model: GaussianProcessRegressor | None = None
 
-    def _fit(self, data: TrainingData) -> None:
-        d = self.box.dim
-        kernel = ConstantKernel(1.0, (1e-3, 1e3)) * Matern(
-            np.full(d, 0.5), (1e-2, 1e2), nu=float(self.params["nu"])
+    def _kernel(self):
+        return ConstantKernel(1.0, (1e-3, 1e3)) * Matern(
+            np.full(self.box.dim, 0.5), (1e-2, 1e2), nu=float(self.params["nu"])
         ) + WhiteKernel(1e-6, (1e-10, 1e-1))
+
+    def _fit(self, data: TrainingData) -> None:
         self.model = GaussianProcessRegressor(
-            kernel, normalize_y=True, n_restarts_optimizer=int(self.params["n_restarts"]),
+            self._kernel(), normalize_y=True, n_restarts_optimizer=int(self.params["n_restarts"]),
             random_state=int(self.params["seed"]))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ConvergenceWarning)
             self.model.fit(data.U, data.y)
+        self._train = (np.array(data.U, dtype=float), np.array(data.y, dtype=float))
         self.metadata["kernel"] = str(self.model.kernel_)
 
     def _predict_unit(self, U):
@@ -69,10 +71,17 @@ class GaussianProcessSurrogate(Surrogate):
         return float(np.sqrt(np.mean(resid**2)))
 
     def _state(self):
-        return {"model": self.model}
+        """The training table and the fitted kernel's log-hyperparameters: enough to rebuild
+        the same posterior without pickling scikit-learn objects."""
+        U, y = self._train
+        return {"U": U, "y": y, "theta": np.asarray(self.model.kernel_.theta, dtype=float)}
 
     def _set_state(self, state) -> None:
-        self.model = state["model"]
+        U, y = np.asarray(state["U"], dtype=float), np.asarray(state["y"], dtype=float)
+        kernel = self._kernel().clone_with_theta(np.asarray(state["theta"], dtype=float))
+        self.model = GaussianProcessRegressor(kernel, normalize_y=True, optimizer=None)
+        self.model.fit(U, y)
+        self._train = (U, y)
         self._fitted = True
 
 
@@ -98,6 +107,7 @@ class GradientBoostingSurrogate(Surrogate):
         common = dict(n_estimators=int(p["n_estimators"]), learning_rate=float(p["learning_rate"]),
                       max_depth=int(p["max_depth"]), subsample=float(p["subsample"]),
                       random_state=int(p["seed"]))
+        self._train = (np.array(data.U, dtype=float), np.array(data.y, dtype=float))
         self.models = {
             "mean": GradientBoostingRegressor(loss="squared_error", **common).fit(data.U, data.y),
             "lo": GradientBoostingRegressor(loss="quantile", alpha=0.05, **common).fit(
@@ -112,8 +122,12 @@ class GradientBoostingSurrogate(Surrogate):
         return mean, np.maximum(hi - lo, 0.0) / (2 * Z90)
 
     def _state(self):
-        return {"models": self.models}
+        """The training table (with the stored settings and seed the refit is deterministic):
+        trees are rebuilt on load instead of unpickling scikit-learn objects."""
+        U, y = self._train
+        return {"U": U, "y": y}
 
     def _set_state(self, state) -> None:
-        self.models = state["models"]
+        U, y = np.asarray(state["U"], dtype=float), np.asarray(state["y"], dtype=float)
+        self._fit(TrainingData(U=U, y=y, G=None, digest=""))
         self._fitted = True

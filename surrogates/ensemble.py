@@ -18,6 +18,7 @@ import torch
 from ._mlp import StackedMLP, train_stacked
 from .base import Surrogate
 from .box import DesignBox, SurrogateError
+from .io import Persistent
 from .table import TrainingData, prepare_classification
 
 __all__ = ["DeepEnsemble", "FeasibilityClassifier"]
@@ -190,7 +191,7 @@ _CLS_DEFAULTS = dict(n_members=5, hidden=32, n_layers=2, max_iter=500, weight_de
                      holdout=0.2, patience=100, seed=0)
 
 
-class FeasibilityClassifier:
+class FeasibilityClassifier(Persistent):
     """Probability that a design solves and is feasible: an ensemble of logistic MLPs.
 
     Trained on every row of the table (feasible, infeasible and failed designs alike), labelled

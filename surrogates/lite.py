@@ -57,10 +57,18 @@ class LiteModel:
         path = Path(path)
         if not path.is_file():
             raise SurrogateError(f"surrogate file {str(path)!r} does not exist")
-        with np.load(path, allow_pickle=False) as data:
-            header = json.loads(str(data["header"]))
-            reg = {k[4:]: data[k] for k in data.files if k.startswith("reg.")}
-            clf = {k[4:]: data[k] for k in data.files if k.startswith("clf.")}
+        head = path.read_bytes()[:2]
+        if head[:1] == b"\x80":
+            raise SurrogateError(f"surrogate file {str(path)!r} is a Python pickle; chicane does "
+                                 "not load pickles (loading one runs whatever code it holds)")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                header = json.loads(str(data["header"]))
+                reg = {k[4:]: data[k] for k in data.files if k.startswith("reg.")}
+                clf = {k[4:]: data[k] for k in data.files if k.startswith("clf.")}
+        except (ValueError, KeyError, OSError, json.JSONDecodeError) as exc:
+            raise SurrogateError(f"surrogate file {str(path)!r} is not a readable numpy-only "
+                                 f"export: {exc}") from None
         self.box = DesignBox.from_dict(header["box"])
         self.y_mean, self.y_std, self.scale = header["y_mean"], header["y_std"], header["scale"]
         self.meta = header.get("meta", {})

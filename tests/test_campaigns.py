@@ -7,7 +7,6 @@ import hashlib
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -166,7 +165,13 @@ def test_surrogate_and_whatif_on_a_known_function(synthetic):
     folder, study, validation = synthetic
     assert validation["r2"] > 0.95  # smooth 3-D quadratic, 40 points with gradients
     best = whatif(folder.root)
-    assert best["delta_to_best_s"] == 0.0
+    # the default delta is against the best lap solved (the study's best value), the other one
+    # against the surrogate's prediction at that design
+    assert best["best_lap_time_s"] == study.best_value
+    assert best["delta_to_best_s"] == pytest.approx(best["lap_time_s"] - study.best_value)
+    assert best["delta_to_predicted_best_s"] == 0.0
+    assert abs(best["delta_to_best_s"]) < 3 * validation["rmse"]  # the model's error there
+    assert "warning" not in best  # R2 > 0.9: no warning
     assert set(best) >= {"lap_time_s", "lap_time_std_s", "p_feasible", "delta_to_best_s"}
     q = {"base_speed_rpm": 8400.0, "cpsr": 3.0, "gear_ratio": 7.2}  # the analytic optimum
     out = whatif(folder.root, **q)
@@ -177,21 +182,30 @@ def test_surrogate_and_whatif_on_a_known_function(synthetic):
     with pytest.raises(CampaignError, match="'gear_ration' is not a design variable.*"
                                             "'gear_ratio'"):
         whatif(folder.root, gear_ration=8.0)
-    with pytest.raises(CampaignError, match="gear_ratio = 20 lies outside"):
+    with pytest.raises(CampaignError, match=r"'gear_ratio' = 20 lies outside the range \[4, 12\]"):
         whatif(folder.root, gear_ratio=20.0)
 
 
 def test_whatif_command_line_json(synthetic):
     folder, _, _ = synthetic
-    t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "campaigns.cli", "whatif", str(folder.root),
                            "--set", "gear_ratio=9", "--json"], capture_output=True, text=True)
-    elapsed = time.perf_counter() - t0
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert {"lap_time_s", "lap_time_std_s", "p_feasible"} <= set(out)
     assert out["design"]["gear_ratio"] == 9.0
-    print(f"whatif wall time {elapsed:.2f} s")  # not asserted: machines are noisy
+    # what makes a what-if answer quick is that it needs neither torch nor CasADi: assert that
+    # (wall time itself is not asserted: machines are noisy)
+    code = ("import sys; from campaigns.whatif import whatif; "
+            f"whatif({str(folder.root)!r}, gear_ratio=9.0); "
+            "print(sorted(m for m in ('torch', 'casadi', 'sklearn', 'optuna') "
+            "if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    # torch only when cross-validation chose a model other than the ensemble (documented)
+    loaded = eval(proc.stdout.strip())  # a printed list of names
+    assert "casadi" not in loaded and "optuna" not in loaded, loaded
+    assert ("torch" in loaded) == (out["surrogate"] != "deep-ensemble"), (loaded, out)
 
 
 def test_report_and_export(synthetic):

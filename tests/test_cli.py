@@ -105,3 +105,88 @@ def test_track_show_and_bad_track(tmp_path, capsys):
     assert "closed" in capsys.readouterr().out
     assert main(["track", "show", str(tmp_path / "missing.csv")]) == 2
     assert "track file not found" in capsys.readouterr().err
+
+
+def _parsers(parser, path=()):
+    """Every (sub)command parser with its command path."""
+    import argparse
+
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _parsers(sub, (*path, name))
+
+
+def test_every_argument_of_every_subcommand_has_help_and_shows_its_default():
+    import argparse
+
+    from campaigns.cli import _parser
+
+    checked = 0
+    for path, parser in _parsers(_parser()):
+        text = "".join(parser.format_help().split())  # the formatter wraps (also at hyphens)
+        for a in parser._actions:
+            if isinstance(a, (argparse._HelpAction, argparse._SubParsersAction)):
+                continue
+            assert a.help, f"chicane {' '.join(path)}: argument {a.dest!r} has no help"
+            if a.default not in (None, False, argparse.SUPPRESS):
+                assert f"(default:{a.default})".replace(" ", "") in text, (path, a.dest, a.default)
+                checked += 1
+    assert checked >= 10  # solve's spacing, scheme, time limit, ...; demo's workers, ...
+
+
+def test_debug_is_accepted_after_the_subcommand(tmp_path):
+    from fullmodel.errors import TireFileError
+
+    bad = tmp_path / "bad.tir"
+    bad.write_text("[MODEL]\nFITTYP = 61\nLONGVL = abc\n")
+    with pytest.raises(TireFileError, match="LONGVL"):
+        main(["tire", "show", str(bad), "--debug"])
+    with pytest.raises(TireFileError, match="LONGVL"):
+        main(["--debug", "tire", "show", str(bad)])
+
+
+def test_design_values_are_checked_against_the_catalogue_range(capsys):
+    """One validation for every entry point: the physical range is in the message."""
+    assert main(["solve", "--track", "chicane-short", "--set", "gear_ratio=100"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("chicane: error: --set 'gear_ratio' = 100 lies outside the catalogue's "
+                   "physical range [4, 12]")
+    assert main(["simulate", "bump", "--set", "gear_ratio=abc"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "chicane: error: --set 'gear_ratio' = 'abc': expected a number in [4, 12]"
+    import fullmodel as fm
+    from fullmodel.errors import VehicleError
+
+    car = fm.load_vehicle()
+    with pytest.raises(VehicleError, match=r"'brake_balance' = 0.9 lies outside .*\[0.45, 0.75\]"):
+        fm.apply_design(car, {"brake_balance": 0.9})
+    model = fm.VehicleModel(car, ["gear_ratio"])
+    with pytest.raises(VehicleError, match=r"'gear_ratio' = 3 lies outside"):
+        model.params({"gear_ratio": 3.0})
+
+
+def test_surrogate_errors_are_one_line_not_a_traceback(tmp_path, capsys):
+    """A campaign folder from someone else with a pickle where the what-if model should be."""
+    import pickle
+
+    (tmp_path / "surrogates").mkdir()
+    (tmp_path / "surrogates" / "lap_time.lite.npz").write_bytes(pickle.dumps({"a": 1}))
+    assert main(["whatif", str(tmp_path), "--set", "gear_ratio=8"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "lap_time.lite.npz" in err and "pickle" in err
+
+
+def test_a_preset_campaign_is_created_outside_the_package(tmp_path, monkeypatch, capsys):
+    """The README's example names a preset by its path inside the package: the campaign
+    folder goes to ./chicane-output/NAME, and the package's folder is left as it was."""
+    from campaigns.spec import PRESET_DIR
+
+    before = sorted(p.name for p in PRESET_DIR.iterdir())
+    monkeypatch.chdir(tmp_path)
+    assert main(["campaign", "create", str(PRESET_DIR / "demo.toml")]) == 0
+    out = capsys.readouterr().out
+    assert sorted(p.name for p in PRESET_DIR.iterdir()) == before
+    made = [p for p in (tmp_path / "chicane-output").iterdir() if p.is_dir()]
+    assert len(made) == 1 and f"campaign folder: {made[0]}" in out

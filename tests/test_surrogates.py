@@ -103,7 +103,7 @@ def test_inputs_as_dict_dataframe_and_array_agree(fitted):
 
 def test_save_load_round_trip_and_box_check(fitted, tmp_path):
     box, df, model = fitted["otl"]
-    path = model.save(tmp_path / "m.pkl", validation={"r2": 0.99})
+    path = model.save(tmp_path / "m.npz", validation={"r2": 0.99})
     back = S.load(path, box=box)
     X, _ = held_out("otl", n=50)
     np.testing.assert_array_equal(model.predict(X)[0], back.predict(X)[0])
@@ -119,9 +119,78 @@ def test_save_load_round_trip_and_box_check(fitted, tmp_path):
                            for v in box.variables])
     with pytest.raises(S.SurrogateError, match="only in the model: \\['beta'\\]"):
         S.load(path, box=renamed)
-    (tmp_path / "bad.pkl").write_bytes(b"not a model")
-    with pytest.raises(S.SurrogateError, match="bad.pkl"):
-        S.load(tmp_path / "bad.pkl")
+    (tmp_path / "bad.npz").write_bytes(b"not a model")
+    with pytest.raises(S.SurrogateError, match="bad.npz"):
+        S.load(tmp_path / "bad.npz")
+
+
+def _small_fit(kind: str):
+    """Every registered model kind fitted on a small 3-D table (values and gradients)."""
+    box = S.DesignBox.from_bounds({"a": (0.0, 1.0), "b": (1.0, 10.0), "c": (-2.0, 2.0)}, log=["b"])
+    rng = np.random.default_rng(4)
+    X = box.from_unit(rng.random((24, 3)))
+    df = pd.DataFrame(X, columns=box.names)
+    df["y"] = np.sin(3 * X[:, 0]) + np.log(X[:, 1]) + 0.3 * X[:, 2] ** 2
+    for j, n in enumerate(box.names):
+        df[S.gradient_column("y", n)] = [3 * np.cos(3 * X[:, 0]), 1 / X[:, 1], 0.6 * X[:, 2]][j]
+    df["feasible"] = X[:, 0] + 0.1 * X[:, 2] < 0.7
+    cls = S.registry()[kind]
+    if kind == "feasibility-classifier":
+        return box, X, cls(box, max_iter=50).fit(df)
+    fast = {"deep-ensemble": dict(max_iter=50), "gradient-gp": dict(steps=10),
+            "gaussian-process": dict(n_restarts=0), "gradient-boosting": dict(n_estimators=20)}
+    return box, X, cls(box, target="y", feasible_column=None, **fast.get(kind, {})).fit(df)
+
+
+def test_registry_holds_every_model_class_of_the_package():
+    """The loader's registry is filled by the classes themselves: every exported class that can
+    be saved (has ``_state``) is in it, so a new kind cannot be forgotten (GradientGP once was)."""
+    kinds = S.registry()
+    saveable = {getattr(S, n) for n in S.__all__ if isinstance(getattr(S, n), type)
+                and "_state" in vars(getattr(S, n)) and getattr(S, n) is not S.Surrogate}
+    assert saveable and saveable <= set(kinds.values()), saveable - set(kinds.values())
+    assert {"deep-ensemble", "feasibility-classifier", "gaussian-process", "gradient-boosting",
+            "gradient-gp"} <= set(kinds)
+
+
+@pytest.mark.parametrize("kind", sorted(S.registry()))
+def test_every_kind_round_trips_exactly(kind, tmp_path):
+    """Save and load give the same predictions (to rounding: the scikit-learn GP is rebuilt
+    from its data and fitted hyperparameters, the same arithmetic) and the same metadata."""
+    box, X, model = _small_fit(kind)
+    path = model.save(tmp_path / "m", validation={"r2": 0.5})
+    assert path.suffix == ".npz" and path.with_name(path.name + ".json").is_file()
+    back = S.load(path, box=box)
+    assert type(back) is type(model) and back.validation == {"r2": 0.5}
+    assert back.metadata == model.metadata
+    Xq = box.from_unit(np.random.default_rng(9).random((40, 3)))
+    if kind == "feasibility-classifier":
+        np.testing.assert_allclose(back.predict_proba(Xq), model.predict_proba(Xq), rtol=1e-12)
+    else:
+        for a, b in zip(model.predict(Xq), back.predict(Xq), strict=True):
+            np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-12)
+
+
+def test_a_planted_pickle_is_refused_without_running_it(tmp_path):
+    """A campaign folder from someone else may hold a pickle under the model's name: loading
+    it must not execute it (the payload would create a file) and must say why."""
+    import pickle
+
+    marker = tmp_path / "pwned"
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    bad = tmp_path / "lap_time.npz"
+    bad.write_bytes(pickle.dumps(Payload()))
+    with pytest.raises(S.SurrogateError, match=r"lap_time.npz.*is a Python pickle"):
+        S.load(bad)
+    assert not marker.exists()
+    # an .npz with a pickled object array inside is refused by numpy's allow_pickle=False
+    np.savez(tmp_path / "obj.npz", __header__=np.array([{"x": 1}], dtype=object))
+    with pytest.raises(S.SurrogateError, match="obj.npz"):
+        S.load(tmp_path / "obj.npz")
 
 
 def test_gp_and_boosting_baselines_share_the_interface():

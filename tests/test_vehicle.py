@@ -136,19 +136,36 @@ def test_unknown_design_name_lists_close_matches(car):
 @pytest.mark.parametrize(
     "design, message",
     [
-        ({"power_rear_kw": 165.0}, "power_rear_kw = 165.0 kW: must lie strictly between 0 and"),
-        ({"spring_stiffness_front": -1.0}, "spring_stiffness = -1.0: must be finite and > 0"),
+        ({"power_rear_kw": 165.0},
+         r"'power_rear_kw' = 165 kW lies outside the catalogue's physical range \[40, 140\] kW"),
+        ({"spring_stiffness_front": -1.0}, r"= -1 N/m lies outside .* \[30000, 1.2e\+06\] N/m"),
         ({"mounting": "hub"}, "'mounting' = 'hub': expected one of 'on-board', 'in-wheel'"),
-        ({"cpsr_rear": math.nan}, "expected a finite number"),
-        ({"gear_ratio_front": "eight"}, "expected a number in -"),
+        ({"cpsr_rear": math.nan}, r"expected a finite number in \[1.5, 6\]"),
+        ({"gear_ratio_front": "eight"}, r"'eight': expected a number in \[4, 12\]$"),
         ({"cpsr": 3.0, "cpsr_front": 3.0}, "gives both 'cpsr'"),
-        ({"cpsr_front": 0.5}, "constant-power speed ratio must be >= 1"),
-        ({"unsprung_mass_front": 300.0}, "body_mass"),
+        ({"cpsr_front": 0.5}, r"'cpsr_front' = 0.5 lies outside .* \[1.5, 6\]"),
+        ({"unsprung_mass_front": 300.0}, r"= 300 kg lies outside .* \[8, 30\] kg"),
     ],
 )
 def test_bad_design_values_name_the_variable(car, design, message):
     with pytest.raises(VehicleError, match=message):
         apply_design(car, design)
+
+
+@pytest.mark.parametrize(
+    "name, value, message",
+    [
+        ("power_rear_kw", 165.0, "power_rear_kw = 165.0 kW: must lie strictly between 0 and"),
+        ("spring_stiffness_front", -1.0, "spring_stiffness = -1.0: must be finite and > 0"),
+        ("cpsr_front", 0.5, "constant-power speed ratio must be >= 1"),
+        ("unsprung_mass_front", 300.0, "body_mass"),
+    ],
+)
+def test_the_vehicle_itself_rejects_unphysical_values(car, name, value, message):
+    """Behind the catalogue's range (checked first by apply_design) the vehicle's own
+    consistency checks still hold, e.g. for a preset file or a hand-built vehicle."""
+    with pytest.raises(VehicleError, match=message):
+        CATALOGUE[name]._set(car, value)
 
 
 def test_unknown_preset_and_bad_preset_files(tmp_path):

@@ -5,6 +5,7 @@ from fullmodel.vehicle.design import (
     PAPER_EQ70,
     DesignVariable,
     apply_design,
+    check_design_value,
     design_values,
     design_variable,
 )
@@ -32,6 +33,7 @@ __all__ = [
     "PAPER_EQ70",
     "DesignVariable",
     "apply_design",
+    "check_design_value",
     "design_values",
     "design_variable",
     "CORNERS",

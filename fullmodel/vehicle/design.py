@@ -497,12 +497,51 @@ def design_values(vehicle: Vehicle, names=None) -> dict[str, float | str]:
     return out
 
 
+def check_design_value(name: str, value, *, low: float | None = None,
+                       high: float | None = None, where: str = "design variable"):
+    """``value`` as the design variable ``name`` takes it (a float, or a categorical choice).
+
+    The one validation of design values behind every entry point (``apply_design``, the
+    parameter vector of a model, ``chicane solve|simulate --set``, what-if): an unknown name
+    lists close matches; a number must be finite and inside ``[low, high]`` (default: the
+    catalogue's physical range, outside of which the model's parameters are not trusted); a
+    string that is not a number says so with the range. One-line errors name the variable,
+    the value and what was expected.
+    """
+    var = design_variable(name)
+    if var.categorical:
+        if value not in var.choices:
+            raise VehicleError(
+                f"{where} {name!r} = {value!r}: expected one of "
+                f"{', '.join(repr(c) for c in var.choices)}"
+            )
+        return value
+    lo = var.low if low is None else low
+    hi = var.high if high is None else high
+    unit = "" if var.unit == "-" else f" {var.unit}"
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise VehicleError(
+            f"{where} {name!r} = {value!r}: expected a number in [{lo:g}, {hi:g}]{unit}"
+        ) from None
+    if not math.isfinite(x):
+        raise VehicleError(f"{where} {name!r} = {value!r}: expected a finite number in "
+                           f"[{lo:g}, {hi:g}]{unit}")
+    if not lo <= x <= hi:
+        what = "the catalogue's physical range" if low is None and high is None else "the range"
+        raise VehicleError(f"{where} {name!r} = {x:g}{unit} lies outside {what} "
+                           f"[{lo:g}, {hi:g}]{unit}")
+    return x
+
+
 def apply_design(vehicle: Vehicle, design: Mapping[str, float | str]) -> Vehicle:
     """A copy of ``vehicle`` with the design values applied (the input is not changed).
 
     Raises :class:`UnknownNameError` for a name not in :data:`CATALOGUE` (with close matches)
-    and :class:`VehicleError` for a non-finite number, a categorical value not among its
-    choices, a uniform and a per-axle variable given together, or a value the vehicle rejects
+    and :class:`VehicleError` for a non-finite number or one outside the catalogue's
+    physical range (:func:`check_design_value`), a categorical value not among its choices,
+    a uniform and a per-axle variable given together, or a value the vehicle rejects
     (a negative stiffness, ``power_rear_kw`` >= the total power, ...).
     """
     variables = [design_variable(name) for name in design]
@@ -514,24 +553,7 @@ def apply_design(vehicle: Vehicle, design: Mapping[str, float | str]) -> Vehicle
                 "use one or the other"
             )
     for var in variables:
-        value = design[var.name]
-        if var.categorical:
-            if value not in var.choices:
-                raise VehicleError(
-                    f"design variable {var.name!r} = {value!r}: expected one of "
-                    f"{', '.join(repr(c) for c in var.choices)}"
-                )
-        else:
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise VehicleError(
-                    f"design variable {var.name!r} = {value!r}: expected a number in {var.unit}"
-                ) from None
-            if not math.isfinite(value):
-                raise VehicleError(
-                    f"design variable {var.name!r} = {value!r}: expected a finite number"
-                )
+        value = check_design_value(var.name, design[var.name])
         try:
             vehicle = var._set(vehicle, value)
         except VehicleError as exc:
