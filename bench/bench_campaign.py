@@ -25,40 +25,17 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from specs import POWERTRAIN, campaign_spec  # noqa: E402 - the one spec builder
 
 OUT = Path(__file__).resolve().parent / "results" / "campaign"
-SPEC = """
-name = "{name}"
-workers = 1
+DESIGN = {**POWERTRAIN, "cog_to_front_axle": [1.1, 1.9]}
 
-[vehicle]
-preset = "yu2018-f3-electric"
-fixed = {{ mounting = "on-board" }}
 
-[track]
-name = "chicane-short"
-
-[design]
-base_speed_rpm = [3000, 12000]
-cpsr = [1.5, 6.0]
-gear_ratio = [4.0, 12.0]
-cog_to_front_axle = [1.1, 1.9]
-
-[budget]
-solves = {budget}
-
-[evaluator]
-spacing = 20.0
-time_limit_s = 300
-
-[sampler]
-name = "{sampler}"
-seed = {seed}
-n_startup = 8
-
-[refine]
-top = 0
-"""
+def _spec(name: str, budget: int, sampler: str, seed: int) -> str:
+    return campaign_spec(name, solves=budget, design=DESIGN, sampler=sampler, seed=seed,
+                         n_startup=8, refine_top=0, evaluator={"time_limit_s": 300})
 
 
 def run_samplers(args) -> None:
@@ -69,7 +46,7 @@ def run_samplers(args) -> None:
         for sampler in args.samplers:
             name = f"{sampler}-{seed}"
             spec = OUT / f"{name}.toml"
-            spec.write_text(SPEC.format(name=name, budget=args.budget, sampler=sampler, seed=seed))
+            spec.write_text(_spec(name, args.budget, sampler, seed))
             t = time.time()
             run_campaign(spec, root=OUT / name, workers=1, progress=False, refine=False)
             print(f"{name}: {time.time() - t:.0f} s", flush=True)
@@ -139,8 +116,7 @@ def throughput(args) -> None:
     torch.set_num_threads(1)
     OUT.mkdir(parents=True, exist_ok=True)
     spec_path = OUT / f"throughput-{args.replay or 'sobol'}.toml"
-    spec_path.write_text(SPEC.format(name=spec_path.stem, budget=args.n, sampler="random",
-                                     seed=0))
+    spec_path.write_text(_spec(spec_path.stem, args.n, "random", 0))
     spec = load_spec(spec_path)
     root = OUT / f"throughput-{args.replay or 'sobol'}"
     if root.exists():

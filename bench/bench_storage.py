@@ -35,30 +35,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 sys.path.insert(0, str(REPO))
 
-SPEC = """
-name = "bench-storage"
-workers = {workers}
-[vehicle]
-preset = "yu2018-f3-electric"
-fixed = {{ mounting = "on-board" }}
-[track]
-name = "chicane-short"
-[design]
-gear_ratio = [6.0, 10.0]
-cpsr = [2.0, 5.0]
-[budget]
-solves = {solves}
-[evaluator]
-spacing = 20.0
-time_limit_s = 300
-lease_s = 30
-[sampler]
-name = "{sampler}"
-seed = {seed}
-n_startup = 4
-[refine]
-top = 0
-"""
+from specs import TWO_VARIABLES, campaign_spec  # noqa: E402 - the one spec builder
 
 # on the path from one solve to the next (the rest of ask is sampling, timed apart)
 STORAGE_PARTS = ("reap_budget_s", "claim_s", "save_s")
@@ -91,7 +68,10 @@ def run_one(server_url: str, workers: int, solves: int, sampler: str, seed: int)
     url = _database(server_url)
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "s.toml"
-        spec.write_text(SPEC.format(workers=workers, solves=solves, sampler=sampler, seed=seed))
+        spec.write_text(campaign_spec(
+            "bench-storage", workers=workers, solves=solves, design=TWO_VARIABLES,
+            sampler=sampler, seed=seed, n_startup=4, refine_top=0,
+            evaluator={"time_limit_s": 300, "lease_s": 30}))
         root = Path(tmp) / "c"
         t0 = time.time()
         subprocess.run([sys.executable, "-m", "campaigns.cli", "campaign", "run", str(spec),

@@ -109,9 +109,30 @@ def solution_pngs(result, track, folder: Path) -> list[Path]:
     out = []
     fig, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
     _edges(ax, track)
-    x, y = track.to_global(tr["s"].to_numpy(), tr["n"].to_numpy())
-    sc = ax.scatter(x, y, c=tr["vx"] * 3.6, s=4, cmap="viridis")
-    fig.colorbar(sc, ax=ax, label="speed [km/h]")
+    from matplotlib.collections import LineCollection
+    from scipy.interpolate import CubicSpline
+
+    # a line, not dots: between mesh nodes the Hermite-Simpson state is a cubic in s, so a
+    # cubic spline through the nodes draws it at 0.5 m resolution
+    s_nodes = tr["s"].to_numpy()
+    order = np.argsort(s_nodes)
+    s_nodes = s_nodes[order]
+    keep = np.concatenate([[True], np.diff(s_nodes) > 1e-9])
+    s_nodes = s_nodes[keep]
+    n_nodes = tr["n"].to_numpy()[order][keep]
+    v_nodes = tr["vx"].to_numpy()[order][keep] * 3.6
+    s_fine = np.linspace(s_nodes[0], s_nodes[-1], max(int((s_nodes[-1] - s_nodes[0]) / 0.5), 2))
+    n_fine = CubicSpline(s_nodes, n_nodes)(s_fine) if len(s_nodes) > 3 else np.interp(
+        s_fine, s_nodes, n_nodes)
+    v_fine = np.interp(s_fine, s_nodes, v_nodes)
+    x, y = track.to_global(s_fine, n_fine)
+    pts = np.column_stack([x, y]).reshape(-1, 1, 2)
+    lc = LineCollection(np.concatenate([pts[:-1], pts[1:]], axis=1), cmap="viridis",
+                        linewidths=2.0)
+    lc.set_array(0.5 * (v_fine[:-1] + v_fine[1:]))
+    ax.add_collection(lc)
+    ax.autoscale_view()
+    fig.colorbar(lc, ax=ax, label="speed [km/h]")
     ax.set(aspect="equal", title=f"racing line, lap {result.lap_time_s:.3f} s")
     out.append(folder / "racing_line.png")
     fig.savefig(out[-1], dpi=100)
@@ -119,7 +140,7 @@ def solution_pngs(result, track, folder: Path) -> list[Path]:
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
     a1.plot(tr["s"], tr["vx"] * 3.6)
     a1.set(ylabel="speed [km/h]")
-    a2.plot(tr["s"], np.degrees(tr["steer"]))
+    a2.plot(tr["s"], np.degrees(tr["steer"]), lw=1.2)
     a2.set(ylabel="steering input [deg]", xlabel="s [m]")
     out.append(folder / "speed_steering.png")
     fig.savefig(out[-1], dpi=100)

@@ -16,26 +16,11 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from specs import TWO_VARIABLES, campaign_spec  # noqa: E402 - the one spec builder
 from test_tire_file import MINIMAL_52 as TIRE  # noqa: E402 - the minimal valid MF 5.2 file
 
-SPEC = """name = "bad"
-workers = 1
-[vehicle]
-preset = "yu2018-f3-electric"
-fixed = { mounting = "on-board" }
-[track]
-name = "chicane-short"
-[design]
-gear_ratio = [6.0, 10.0]
-cpsr = [2.0, 5.0]
-[budget]
-solves = 2
-[evaluator]
-spacing = 20.0
-lease_s = 60
-[sampler]
-name = "random"
-"""
+SPEC = campaign_spec("bad", solves=2, design=TWO_VARIABLES, evaluator={"lease_s": 60},
+                     sampler="random")
 
 
 def _circle(n=40, radius=50.0, width=5.0):

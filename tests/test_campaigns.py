@@ -13,6 +13,7 @@ import numpy as np
 import optuna
 import pytest
 from optuna.trial import TrialState
+from specs import campaign_spec
 
 from campaigns.campaign import export_campaign, train_surrogates
 from campaigns.errors import CampaignError
@@ -20,35 +21,6 @@ from campaigns.folder import CampaignFolder
 from campaigns.spec import load_spec, preset_specs
 from campaigns.whatif import whatif
 from campaigns.worker import distributions_of
-
-BASE = """
-name = "{name}"
-workers = 1
-
-[vehicle]
-preset = "yu2018-f3-electric"
-fixed = {{ mounting = "on-board" }}
-
-[track]
-name = "chicane-short"
-
-[design]
-base_speed_rpm = [3000, 12000]
-cpsr = [1.5, 6.0]
-gear_ratio = [4.0, 12.0]
-
-[budget]
-solves = {solves}
-
-[evaluator]
-spacing = 20.0
-time_limit_s = 300
-
-[sampler]
-name = "random"
-seed = 1
-n_startup = 3
-"""
 
 
 def write(tmp_path, text, name="c.toml") -> Path:
@@ -58,7 +30,8 @@ def write(tmp_path, text, name="c.toml") -> Path:
 
 
 def spec_text(name="t", solves=4, **replace):
-    text = BASE.format(name=name, solves=solves)
+    text = campaign_spec(name, solves=solves, evaluator={"time_limit_s": 300}, seed=1,
+                         n_startup=3)
     for old, new in replace.items():
         assert old in text, old
         text = text.replace(old, new)
@@ -228,6 +201,33 @@ def test_report_and_export(synthetic):
     df = pd.read_csv(csv)
     assert len(df) == 40 and "dlap_time/dgear_ratio" in df.columns
     assert (page.parent / "convergence.png").is_file()
+
+
+def test_report_in_a_real_browser(synthetic):
+    """Headless Chromium opens the report: every image decodes, no link leaves the report
+    folder, a screenshot is written next to it. CI installs Debian's chromium; without it the
+    test is skipped (a local machine may lack it)."""
+    from campaigns.browser import check_report, find_chromium
+    from campaigns.report import write_report
+
+    if find_chromium() is None:
+        pytest.skip("no Chromium on this machine (Debian: apt-get install chromium)")
+    folder, _, _ = synthetic
+    page = write_report(folder.root, solve_preset=False)
+    out = check_report(page)
+    n_img = page.read_text().count("<img ")
+    assert n_img >= 2 and out["images"] == n_img, out  # the browser saw every <img>
+    assert out["broken"] == [], out
+    assert out["outside"] == [], out
+    assert out["screenshot"].parent == page.parent
+    assert out["screenshot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(page.parent.glob(".*browser-check*"))  # the probe copy is gone
+    # the check can fail: a missing image is reported as broken
+    (page.parent / "convergence.png").rename(page.parent / "moved.png")
+    try:
+        assert check_report(page)["broken"] == ["convergence.png"]
+    finally:
+        (page.parent / "moved.png").rename(page.parent / "convergence.png")
 
 
 def test_grid_presets_queue_their_points_in_order(tmp_path):

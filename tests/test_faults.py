@@ -18,6 +18,7 @@ from pathlib import Path
 import optuna
 import pytest
 from optuna.trial import TrialState
+from specs import TWO_VARIABLES, campaign_spec
 
 from campaigns.campaign import run_campaign
 from campaigns.folder import CampaignFolder
@@ -27,40 +28,6 @@ from campaigns.worker import LEASE, WORKER, budget_used
 
 pytestmark = pytest.mark.faults
 
-SPEC = """
-name = "{name}"
-workers = 1
-
-[vehicle]
-preset = "yu2018-f3-electric"
-fixed = {{ mounting = "on-board" }}
-
-[track]
-name = "chicane-short"
-
-[design]
-gear_ratio = [6.0, 10.0]
-cpsr = [2.0, 5.0]
-
-[budget]
-solves = {solves}
-
-[evaluator]
-spacing = 20.0
-time_limit_s = {time_limit}
-lease_s = {lease}
-warm_start = {warm}
-
-[sampler]
-name = "random"
-seed = {seed}
-
-[refine]
-top = 0
-
-[storage]
-outage_s = {outage}
-"""
 
 
 def make_campaign(tmp_path, url="", *, name="f", solves=3, lease=6, time_limit=120, outage=120,
@@ -68,8 +35,10 @@ def make_campaign(tmp_path, url="", *, name="f", solves=3, lease=6, time_limit=1
     """A small campaign; ``warm=False``: every solve cold (about 7 s, long enough to be killed
     in the middle of one)."""
     path = tmp_path / f"{name}.toml"
-    path.write_text(SPEC.format(name=name, solves=solves, lease=lease, time_limit=time_limit,
-                                outage=outage, seed=seed, warm=str(warm).lower()))
+    path.write_text(campaign_spec(
+        name, solves=solves, design=TWO_VARIABLES, seed=seed, refine_top=0,
+        evaluator={"time_limit_s": time_limit, "lease_s": lease, "warm_start": warm},
+        storage={"outage_s": outage}))
     root = root or tmp_path / name
     CampaignFolder.create_or_open(load_spec(path), root, url)
     return path, root
