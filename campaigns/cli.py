@@ -187,8 +187,9 @@ def _solve(args) -> int:
 
 def _demo(args) -> int:
     """The main job on built-in defaults: a small real design campaign (the paper's powertrain
-    case, eq. 67, on the short built-in track, coarse mesh, two worker processes, full 14-DOF
-    solves), its final refinement, surrogates and report."""
+    case, eq. 67, on the short built-in track, a 5 m mesh within 0.1% of the converged lap,
+    two worker processes, full 14-DOF solves), its final refinement, surrogates and report
+    (checked in headless Chromium when one is installed)."""
     import time
 
     from campaigns.campaign import run_campaign
@@ -198,10 +199,17 @@ def _demo(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print("chicane demo: a 14-DOF design campaign (powertrain n_b, beta, i_g; on-board motors) "
-          "on chicane-short, 2 workers, 16 solves + 1 refinement", flush=True)
+          "on chicane-short (5 m mesh), 2 workers, 16 solves + 1 refinement", flush=True)
     folder = run_campaign(preset_specs()["demo"], root=out / "demo", workers=args.workers,
                           report=True, progress=True)
     page = folder.root / "report" / "index.html"
+    from campaigns.browser import check_report, find_chromium
+
+    if find_chromium() is not None:
+        seen = check_report(page)
+        print(f"report checked in Chromium: {seen['images']} images, "
+              f"{len(seen['broken'])} broken, {len(seen['outside'])} links outside the "
+              f"folder; screenshot {seen['screenshot']}")
     print(f"done in {(time.time() - t0) / 60:.1f} min: report {page}")
     print(f"try: chicane whatif {folder.root} --set gear_ratio=9.0")
     return 0

@@ -32,11 +32,40 @@ def test_bad_tire_file_is_one_line_and_exit_2(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_demo_runs_on_defaults(tmp_path, capsys):
-    """The demo is a real 16-solve campaign with two workers (minutes): slow step of CI."""
+    """The demo is a real 16-solve campaign with two workers (minutes): slow step of CI.
+
+    What a reader of its report must be able to trust: the lap is within 0.2% of the lap on a
+    twice finer mesh (2.5 m, the mesh study's reference: bench/mesh_short.py); the report's
+    surrogate is cross-validated at R2 >= 0.9 or the report's first lines say it is not
+    usable; the report passes the browser check when Chromium is there."""
+    import json
+
+    import fullmodel as fm
+
     assert main(["demo", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "demo" / "report" / "index.html").is_file()
+    page = tmp_path / "demo" / "report" / "index.html"
+    assert page.is_file()
     out = capsys.readouterr().out
     assert "report" in out and "done in" in out
+    from campaigns.campaign import load_study
+    from campaigns.folder import CampaignFolder
+
+    folder = CampaignFolder.open(tmp_path / "demo")
+    best = load_study(folder).best_trial
+    car = fm.apply_design(fm.load_vehicle(), {"mounting": "on-board"})
+    fine = fm.LapTimeProblem(car, "chicane-short", design_variables=list(best.params),
+                             spacing=2.5).solve(dict(best.params))
+    assert fine.success, fine.status
+    assert abs(best.value - fine.lap_time_s) < 0.002 * fine.lap_time_s, (best.value,
+                                                                           fine.lap_time_s)
+    cv = json.loads((tmp_path / "demo" / "surrogates" / "cv.json").read_text())
+    text = page.read_text()
+    if cv.get("r2", 0.0) < 0.9:
+        assert "Surrogate not usable" in text[:2000]
+    from campaigns.browser import find_chromium
+
+    if find_chromium() is not None:
+        assert "0 broken, 0 links outside" in out
 
 
 def test_vehicle_show_and_design_list(capsys):

@@ -200,6 +200,9 @@ def test_infeasible_and_failed_designs_train_the_classifier():
     p = clf.predict_proba(np.array([[-0.8, -0.8, 0.7], [0.9, 0.9, 0.7]]))
     assert p[0] > 0.7 and p[1] < 0.3, p
     assert box.dim == 3
-    # Proposals after the start-up stay mostly on the feasible side.
+    # Proposals after the start-up stay on the feasible side more often than random sampling,
+    # whose feasible share here is the area of a + b <= 0.5 in [-1, 1]^2: 1 - 1.5^2 / 8 = 72%
+    # (7.2 of these 10); the classifier-weighted proposals give at least 8 (9 when written).
     late = study.trials[12:]
-    assert sum(explore.is_feasible(t) for t in late) >= len(late) // 2
+    random_share = 1 - 1.5**2 / 8
+    assert sum(explore.is_feasible(t) for t in late) > random_share * len(late)

@@ -109,7 +109,9 @@ def test_worker_killed_mid_solve_is_reaped_when_its_lease_expires(tmp_path, stor
     """SIGKILL one worker (supervisor and solver) during a solve on 'machine-a'; a worker on
     'machine-b' cannot see its processes, so only the expired lease tells it the trial is dead."""
     _, root = make_campaign(tmp_path, storage_url, solves=3, lease=6, warm=False)
-    a = start_worker(root, storage_url, CHICANE_HOST="machine-a")
+    # the second solve hangs (test hook), so the SIGKILL lands mid-solve however loaded the
+    # machine is: before, a solve that finished within the 1.5 s wait made this test flaky
+    a = start_worker(root, storage_url, CHICANE_HOST="machine-a", CHICANE_FAULT="hang@2")
     try:
         victim = wait_for(lambda: completed(study_of(root, storage_url)) and _running_of(
             study_of(root, storage_url), "machine-a"), 600, "a solve to finish and another "
@@ -146,7 +148,7 @@ def test_worker_killed_mid_solve_is_reaped_when_its_lease_expires(tmp_path, stor
 def test_killed_worker_on_this_host_is_reaped_at_once_on_resume(tmp_path):
     """Same host: the reaper sees that neither process is alive and does not wait."""
     spec_path, root = make_campaign(tmp_path, solves=3, lease=600, warm=False)
-    a = start_worker(root)
+    a = start_worker(root, CHICANE_FAULT="hang@2")  # killed mid-solve, deterministically
     try:
         victim = wait_for(lambda: completed(study_of(root)) and [
             t for t in study_of(root).get_trials(deepcopy=False, states=(TrialState.RUNNING,))

@@ -119,7 +119,13 @@ def test_unreachable_start_speed_ends_as_a_failed_status(car):
     )
     result = problem.solve()
     assert not result.success
-    assert result.status  # an IPOPT status string, e.g. Infeasible_Problem_Detected
+    # IPOPT's verdict on an unreachable start (120 m/s on a 100 m straight from rest bounds):
+    # one of its failure statuses, never a success spelled differently
+    assert result.status in {"Infeasible_Problem_Detected", "Restoration_Failed",
+                             "Maximum_Iterations_Exceeded", "Maximum_WallTime_Exceeded",
+                             "Error_In_Step_Computation", "Local_Infeasibility",
+                             "Search_Direction_Becomes_Too_Small"}, result.status
+    assert result.to_dict()["status"] == result.status
 
 
 @pytest.mark.parametrize(
