@@ -160,6 +160,7 @@ class LapTimeResult:
         """Write ``stem.parquet`` (trajectory) and ``stem.json`` (everything else)."""
         stem = Path(stem)
         pq, js = stem.with_suffix(".parquet"), stem.with_suffix(".json")
+        stem.parent.mkdir(parents=True, exist_ok=True)
         self.trajectory.to_parquet(pq, index=False)
         js.write_text(json.dumps(self.to_dict(), indent=2))
         return pq, js

@@ -209,7 +209,10 @@ def test_cross_validation_reports_all_metrics():
     box, df = table("otl", 60, seed=3)
     rep = S.cross_validate(S.GaussianProcessSurrogate(box, target="y"), df, folds=5)
     assert rep.n == 60 and rep.folds == 5
-    assert rep.r2 > 0.95 and 0.7 < rep.kendall_tau <= 1.0 and 0.0 <= rep.coverage90 <= 1.0
+    assert rep.r2 > 0.95 and rep.kendall_tau > 0.9  # a GP on a smooth 6-D function
+    # pooled out-of-fold 90% intervals are calibrated: the contract's 80-97% (the binomial
+    # standard deviation of a coverage on 60 points is 3.9 points)
+    assert 0.80 <= rep.coverage90 <= 0.97, rep.coverage90
     assert "Kendall tau" in str(rep)
     with pytest.raises(S.SurrogateError, match="folds"):
         S.cross_validate(S.GaussianProcessSurrogate(box, target="y"), df, folds=1)
