@@ -49,7 +49,21 @@ def test_standing_start_profile_accelerates(car, env):
     result = qss_lap(car, track, env=env)
     assert result.speed[0] == pytest.approx(0.5)
     assert np.all(np.diff(result.speed) >= -1e-9)  # no braking needed on an open straight
-    assert 7.0 < result.lap_time_s < 20.0
+    # independent reference: the same traction limit integrated in time (dv/dt = a(v), RK45
+    # to 1e-10) instead of in distance. The QSS pass is first order in ds (explicit in v^2):
+    # 0.17% short on the 2 m nodes, and it converges to the ODE on a fine grid.
+    from scipy.integrate import solve_ivp
+
+    def end(t, y):
+        return y[0] - 500.0
+
+    end.terminal = True
+    sol = solve_ivp(lambda t, y: [y[1], np.interp(y[1], env.speed, env.traction)], (0, 200),
+                    [0.0, 0.5], events=end, rtol=1e-10, atol=1e-10, max_step=0.01)
+    t_ode = float(sol.t_events[0][0])
+    assert result.lap_time_s == pytest.approx(t_ode, rel=5e-3)
+    fine = qss_lap(car, track, s=np.linspace(0.0, 500.0, 20001), env=env)
+    assert fine.lap_time_s == pytest.approx(t_ode, rel=1e-4)
 
 
 def test_circuit_profile_respects_the_cornering_limit(car, env):
