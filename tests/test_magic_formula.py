@@ -111,12 +111,30 @@ def test_combined_weights_are_one_at_zero_opposite_slip(tire_path):
         np.testing.assert_allclose(lat["Fy"], lat["Fy0"], rtol=1e-12, atol=1e-9)
 
 
+def _friction_bound(p, camber: float) -> dict:
+    """An upper bound of |F| / Fz from the file's own coefficients, at loads below FNOMIN
+    (-1 <= dfz <= 0) and nominal pressure: the peak factor |PD*1| + |PD*2| with its camber
+    factor, plus the vertical shifts (for Fy also the combined-slip shift SVyk <= mu_y
+    (|RVY1| + |RVY2| + |RVY3 gamma|)), times the friction scaling factor. Combined-slip
+    weights are at most one."""
+    c = lambda k: abs(p.values.get(k, 0.0))  # noqa: E731 - a local shorthand
+    g2 = camber * camber
+    mux = (c("PDX1") + c("PDX2")) * (1 + c("PDX3") * g2) * c("LMUX")
+    muy = (c("PDY1") + c("PDY2")) * (1 + c("PDY3") * g2) * c("LMUY")
+    svx = (c("PVX1") + c("PVX2")) * c("LMUX")
+    svy = (c("PVY1") + c("PVY2") + (c("PVY3") + c("PVY4")) * abs(camber)) * c("LMUY")
+    svyk = muy * (c("RVY1") + c("RVY2") + c("RVY3") * abs(camber))
+    return {"Fx": mux + svx, "Fy": muy + svy + svyk}
+
+
 def test_forces_and_moments_vanish_with_load(tire_path):
     tire = load(tire_path)
+    bound = _friction_bound(tire.parameters, 0.05)
+    assert bound["Fy"] < 4.0  # a real tire: the bound is tight enough to mean something
     for fz in (1e-3, 1e-2, 1.0):
         out = tire.evaluate(fz=fz, slip_ratio=0.1, slip_angle=0.1, camber=0.05, vx=20.0)
         for name in ("Fx", "Fy"):
-            assert abs(out[name]) <= 5.0 * fz, name  # |F| <= mu Fz with mu < 5
+            assert abs(out[name]) <= bound[name] * fz * (1 + 1e-9), (name, out[name] / fz)
         for name in ("Mx", "My", "Mz"):
             assert abs(out[name]) <= 5.0 * fz * tire.parameters.unloaded_radius + 1e-2 * fz**0.5, (
                 name
