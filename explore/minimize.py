@@ -158,9 +158,9 @@ def _worker(study: optuna.Study, objective, distributions, n_trials: int, lock) 
         evaluate_trial(study, trial, objective)
 
 
-def _process_worker(storage, study_name, sampler, objective, distributions, n_trials):
+def _process_worker(storage, study_name, sampler, objective, distributions, n_trials, lock):
     study = optuna.load_study(study_name=study_name, storage=storage, sampler=sampler)
-    _worker(study, objective, distributions, n_trials, multiprocessing.Lock())
+    _worker(study, objective, distributions, n_trials, lock)
 
 
 def refine_lbfgsb(objective: Callable, params: Mapping, distributions: Mapping, *,
@@ -234,8 +234,12 @@ def minimize(objective: Callable, space: Mapping, n_trials: int, *, seed: int | 
         _worker(study, objective, distributions, n_trials, lock)
     elif isinstance(storage, str):
         ctx = multiprocessing.get_context("fork")
+        # one lock shared by every process: count-then-ask is atomic, so the processes never
+        # run more than n_trials between them (a lock per process let each count the same
+        # total and ask, K - 1 trials too many)
+        plock = ctx.Lock()
         procs = [ctx.Process(target=_process_worker, args=(
-            storage, study.study_name, smp, objective, distributions, n_trials))
+            storage, study.study_name, smp, objective, distributions, n_trials, plock))
             for _ in range(n_workers)]
         for p in procs:
             p.start()

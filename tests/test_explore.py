@@ -3,6 +3,8 @@ GP fallback, parallel workers and refinement, on analytic functions with known o
 
 from __future__ import annotations
 
+import time
+
 import warnings
 
 import numpy as np
@@ -160,13 +162,22 @@ def test_parallel_threads_respect_the_budget_and_do_not_repeat():
     assert len(pts) == 16
 
 
-def test_worker_processes_share_a_storage(tmp_path):
-    url = f"sqlite:///{tmp_path / 'study.db'}"
-    study = explore.minimize(lambda p: quad(p)[0], SPACE, 10, seed=0, sampler="random",
-                             storage=url, study_name="s", n_workers=2)
-    back = optuna.load_study(study_name="s", storage=url)
-    assert len(back.trials) >= 10 and all(t.state == TrialState.COMPLETE for t in back.trials)
-    assert study.study_name == "s"
+def _slow_quad(p):
+    time.sleep(0.05)  # long enough that the processes' count-then-ask calls interleave
+    return quad(p)[0]
+
+
+def test_worker_processes_share_a_storage_and_never_overrun(tmp_path):
+    """Processes on one storage run exactly n_trials between them (a lock per process once let
+    each count the same total and ask: up to K - 1 trials too many); three runs, 3 workers."""
+    for k in range(3):
+        url = f"sqlite:///{tmp_path / f'study{k}.db'}"
+        study = explore.minimize(_slow_quad, SPACE, 10, seed=k, sampler="random",
+                                 storage=url, study_name="s", n_workers=3)
+        back = optuna.load_study(study_name="s", storage=url)
+        assert len(back.trials) == 10, len(back.trials)
+        assert all(t.state == TrialState.COMPLETE for t in back.trials)
+        assert study.study_name == "s"
 
 
 def test_refinement_reaches_the_analytic_optimum():
