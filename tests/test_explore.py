@@ -4,7 +4,6 @@ GP fallback, parallel workers and refinement, on analytic functions with known o
 from __future__ import annotations
 
 import time
-
 import warnings
 
 import numpy as np
