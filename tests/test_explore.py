@@ -129,15 +129,20 @@ def _seeded_study(n=14, seed=0, sampler=None, predicted=None):
 
 
 def test_pending_trials_push_the_next_proposal_away():
-    study, dists, sampler = _seeded_study()
-    first = study.ask(dists)  # left RUNNING
-    second = study.ask(dists)
-    box = explore.numeric_box(dists)
-    u1 = box.to_unit(np.array([[first.params[n] for n in box.names]]))
-    u2 = box.to_unit(np.array([[second.params[n] for n in box.names]]))
-    assert np.linalg.norm(u1 - u2) > 0.03  # not the same design (penalty radius 0.087 here)
-    # Without the pending trial the same model proposes (nearly) the first design again.
-    study.tell(first, quad(first.params)[0])
+    """A RUNNING trial multiplies the acquisition by 1 - exp(-d^2 / 2 r^2) around it (r = 0.05
+    sqrt(d) = 0.087 here): the next proposal lies beyond that radius, on three seeds."""
+    import math
+
+    for seed in (0, 1, 2):
+        study, dists, sampler = _seeded_study(seed=seed)
+        first = study.ask(dists)  # left RUNNING
+        second = study.ask(dists)
+        box = explore.numeric_box(dists)
+        u1 = box.to_unit(np.array([[first.params[n] for n in box.names]]))
+        u2 = box.to_unit(np.array([[second.params[n] for n in box.names]]))
+        radius = 0.05 * math.sqrt(box.dim)
+        assert np.linalg.norm(u1 - u2) > radius, (seed, np.linalg.norm(u1 - u2))
+        study.tell(first, quad(first.params)[0])
 
 
 def test_bad_ranking_falls_back_to_gp_and_is_recorded():
