@@ -210,7 +210,9 @@ def main() -> None:
     for text in dict.fromkeys(k for f in table.values() for k in f):
         cells, verdicts = [], []
         for label in MODELS:
-            holds, measured = table[label].get(text, (None, "not run"))
+            missing = ("no balance: ideal brakes" if text.startswith("brake balance")
+                       and label == "paper" else "not run")
+            holds, measured = table[label].get(text, (None, missing))
             mark = {True: "holds", False: "does not hold", None: ""}[holds]
             cells.append(f"{mark}: {measured}" if mark else measured)
             verdicts.append(holds)
