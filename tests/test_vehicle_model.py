@@ -289,8 +289,11 @@ def test_bad_inputs_name_the_field(car, model):
         VehicleError, match="steering input 3 rad is outside the kinematic table range"
     ):
         fm.simulate(model, "step_steer", steer=3.0)
-    with pytest.raises(VehicleError, match="body_mass"):
+    with pytest.raises(VehicleError, match=r"'unsprung_mass_rear' = 400 kg lies outside .*"
+                                           r"\[8, 30\] kg"):
         fm.apply_design(car, {"unsprung_mass_rear": 400.0})
+    with pytest.raises(VehicleError, match="body_mass"):  # the vehicle's own check behind it
+        fm.CATALOGUE["unsprung_mass_rear"]._set(car, 400.0)
     with pytest.raises(VehicleError, match="jounce = .* must be strictly increasing"):
         KinematicTable(jounce=(0.0, -0.01), steer=(0.0,), values=((0.0,), (0.0,)))
     with pytest.raises(VehicleError, match="values must be 2 x 1"):
