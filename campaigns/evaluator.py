@@ -142,7 +142,8 @@ class LapTimeEvaluator:
             out["artifact"] = str(js.relative_to(self.folder.root))
             out["artifact_sha256"] = self.folder.last_sha256
         out.update(status=result.status, iterations=result.iterations,
-                   solve_time_s=round(result.solve_time_s, 3), warm_started=warm is not None)
+                   solve_time_s=round(result.solve_time_s, 3), warm_started=warm is not None,
+                   ipopt_attempts=[dict(a) for a in result.attempts])
         if attrs is not None:
             attrs.update(out)
         if trial is not None:

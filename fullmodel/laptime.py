@@ -121,7 +121,11 @@ CONTROL_RATE_WEIGHT = 5e-3
 @dataclass
 class LapTimeResult:
     """One solve. ``trajectory`` holds s, t, states, controls and derived signals on the mesh;
-    ``lap_time_s`` is the lap, ``objective`` the lap plus the control-smoothing term."""
+    ``lap_time_s`` is the lap, ``objective`` the lap plus the control-smoothing term.
+    ``attempts`` records every IPOPT run of the solve (barrier strategy, warm or cold start,
+    status, iterations, seconds): with ``mu_strategy="adaptive"`` a failed first run is
+    retried with the monotone update, and ``iterations`` / ``solve_time_s`` are the totals
+    over all runs, so a long failing first attempt is visible."""
 
     success: bool
     status: str
@@ -137,6 +141,7 @@ class LapTimeResult:
     track: str
     free: tuple = ()
     objective: float = float("nan")
+    attempts: tuple = ()
     raw: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
@@ -154,6 +159,7 @@ class LapTimeResult:
             track=self.track,
             free=list(self.free),
             objective=self.objective,
+            attempts=[dict(a) for a in self.attempts],
         )
 
     def save(self, stem: str | Path) -> tuple[Path, Path]:
@@ -185,6 +191,7 @@ class LapTimeResult:
             track=meta["track"],
             free=tuple(meta.get("free", ())),
             objective=meta.get("objective", float("nan")),
+            attempts=tuple(meta.get("attempts", ())),
         )
 
 
@@ -855,14 +862,24 @@ class LapTimeProblem:
             w0 = np.concatenate([w0, [p[self.design_variables.index(f)] for f in free]])
         w0 = np.clip(w0, lbx, ubx)
         t0 = time.perf_counter()
-        sol = solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
-        stats = solver.stats()
+        attempts = []
+
+        def attempt(run, mu_strategy):
+            ta = time.perf_counter()
+            out = run(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
+            st = run.stats()
+            attempts.append(dict(mu_strategy=mu_strategy, warm=bool(duals),
+                                 status=st.get("return_status", "unknown"),
+                                 iterations=int(st.get("iter_count", -1)),
+                                 seconds=round(time.perf_counter() - ta, 3)))
+            return out, st
+
+        sol, stats = attempt(solver, self.options["mu_strategy"])
         if not stats.get("success", False) and self.options["mu_strategy"] == "adaptive":
             # the adaptive barrier update is faster but not always robust (OCP_NOTES):
             # retry once from the same start with the monotone update
             retry, _ = self._solver_for(free, warm=bool(duals), mu_strategy="monotone")
-            sol = retry(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
-            stats = retry.stats()
+            sol, stats = attempt(retry, "monotone")
         elapsed = time.perf_counter() - t0
         status = stats.get("return_status", "unknown")
         success = bool(stats.get("success", False))
@@ -894,8 +911,9 @@ class LapTimeProblem:
         return LapTimeResult(
             success=success,
             status=status,
-            iterations=int(stats.get("iter_count", -1)),
+            iterations=sum(a["iterations"] for a in attempts),
             solve_time_s=elapsed,
+            attempts=tuple(attempts),
             build_time_s=self.build_time_s,
             lap_time_s=lap_time,
             objective=float(sol["f"]),

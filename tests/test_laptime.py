@@ -241,3 +241,22 @@ def test_brake_balance_has_an_interior_best(braking_problem):
     front = braking_problem.solve({"brake_balance": 0.72}, warm_start=rear)
     assert rear.success and front.success
     assert rear.gradient["brake_balance"] < 0 < front.gradient["brake_balance"]
+
+
+def test_every_ipopt_attempt_is_recorded(car, tmp_path):
+    """With the adaptive barrier a failed first run is retried with the monotone update; both
+    runs are in ``attempts`` and ``iterations`` is their total (a long failing first attempt
+    used to be invisible). An iteration cap of 3 makes both runs fail deterministically."""
+    problem = fm.LapTimeProblem(car, "straight:100", spacing=10.0, mu_strategy="adaptive",
+                                max_iter=3)
+    result = problem.solve()
+    assert [a["mu_strategy"] for a in result.attempts] == ["adaptive", "monotone"]
+    assert all(a["status"] == "Maximum_Iterations_Exceeded" for a in result.attempts)
+    assert result.iterations == sum(a["iterations"] for a in result.attempts) == 6
+    assert sum(a["seconds"] for a in result.attempts) <= result.solve_time_s + 0.01
+    assert result.to_dict()["attempts"] == [dict(a) for a in result.attempts]
+    result.save(tmp_path / "r")
+    assert fm.LapTimeResult.load(tmp_path / "r").attempts == result.attempts
+    one = fm.LapTimeProblem(car, "straight:100", spacing=10.0, max_iter=3).solve()
+    assert [a["mu_strategy"] for a in one.attempts] == ["monotone"]  # the default: one run
+    assert one.iterations == one.attempts[0]["iterations"] == 3
