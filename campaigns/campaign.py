@@ -16,6 +16,7 @@ from optuna.trial import TrialState
 
 from .errors import CampaignError
 from .folder import CampaignFolder, corrupt_trials, was_redone
+from .paths import OUTPUT_ROOT
 from .spec import CampaignSpec, load_spec
 from .storage import is_transient, retrying
 from .table import TARGET, surrogate_box, training_frame, trials_frame
@@ -26,8 +27,6 @@ __all__ = ["run_campaign", "campaign_status", "export_campaign", "finish_campaig
 
 
 _PACKAGES = ("fullmodel", "surrogates", "explore", "campaigns")
-#: the one place outputs go when the user names none (relative to the working directory)
-OUTPUT_ROOT = Path("chicane-output")
 
 
 def inside_package(path) -> bool:

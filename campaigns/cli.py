@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from campaigns.paths import OUTPUT_ROOT
 from fullmodel.errors import ChicaneError
 from surrogates.box import SurrogateError  # surrogates imports nothing of ours (DESIGN.md)
 
@@ -385,8 +386,6 @@ class _Parser(argparse.ArgumentParser):
                           help="show the traceback of an error instead of one line")
 
 
-#: where commands write when no --out/--dir is given: one place, outside the source tree
-OUTPUT_ROOT = Path("chicane-output")  # the same as campaigns.campaign.OUTPUT_ROOT
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -176,7 +176,9 @@ def test_whatif_command_line_json(synthetic):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     # torch only when cross-validation chose a model other than the ensemble (documented)
-    loaded = eval(proc.stdout.strip())  # a printed list of names
+    import ast
+
+    loaded = ast.literal_eval(proc.stdout.strip())  # a printed list of names
     assert "casadi" not in loaded and "optuna" not in loaded, loaded
     assert ("torch" in loaded) == (out["surrogate"] != "deep-ensemble"), (loaded, out)
 
