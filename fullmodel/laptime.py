@@ -238,6 +238,12 @@ class LapTimeProblem:
         control_rate_weight: float = CONTROL_RATE_WEIGHT,
         control_rate_ref: dict | None = None,
         mu_init: float = 1e-2,
+        ipopt_options: dict | None = None,
+        derivatives: str = "kernels",
+        compile: str | None = None,
+        threads: int = 1,
+        warm_mu_init: float = 1e-8,
+        warm_max_iter: int = 60,
     ):
         if scheme not in SCHEMES:
             raise ProblemError(f"scheme = {scheme!r}; expected one of {', '.join(SCHEMES)}")
@@ -245,6 +251,12 @@ class LapTimeProblem:
             raise ProblemError(f"hessian = {hessian!r}; expected 'exact' or 'limited-memory'")
         if jacobian not in ("exact", "finite-difference"):
             raise ProblemError(f"jacobian = {jacobian!r}; expected 'exact' or 'finite-difference'")
+        if derivatives not in ("kernels", "casadi"):
+            raise ProblemError(f"derivatives = {derivatives!r}; expected 'kernels' or 'casadi'")
+        if compile not in (None, "auto", "on", "off"):
+            raise ProblemError(f"compile = {compile!r}; expected 'auto', 'on', 'off' or None")
+        if not int(threads) >= 1:
+            raise ProblemError(f"threads = {threads!r}; expected an integer >= 1")
         if not spacing > 0:
             raise ProblemError(f"spacing = {spacing!r} m: must be > 0")
         for name in design_variables:
@@ -273,6 +285,12 @@ class LapTimeProblem:
             mu_strategy=mu_strategy,
             control_rate_weight=float(control_rate_weight),
             mu_init=float(mu_init),
+            ipopt_options=dict(ipopt_options or {}),
+            derivatives=derivatives,
+            compile=compile,
+            threads=int(threads),
+            warm_mu_init=float(warm_mu_init),
+            warm_max_iter=int(warm_max_iter),
         )
         self.control_rate_ref = dict(CONTROL_RATE_REF) | dict(control_rate_ref or {})
         self.limits = dict(
@@ -306,6 +324,7 @@ class LapTimeProblem:
         self._us = np.array([_USCALE[n] for n in CONTROL_NAMES])
         self._build_node_function()
         self._solvers: dict[tuple, tuple] = {}
+        self._nlps: dict[tuple, tuple | None] = {}
         self._solver_for(())  # the solve() NLP, built once
         self.build_time_s = time.perf_counter() - t0
 
@@ -398,67 +417,9 @@ class LapTimeProblem:
         key = (free, self.options["hessian"], self.options["jacobian"], warm, mu_strategy)
         if key in self._solvers:
             return self._solvers[key]
-        nx, nu, N = len(OCP_STATES), len(CONTROL_NAMES), self.n_intervals
-        hs = self.scheme == "hermite-simpson"
-        closed = self.track.closed
-        s = self.s
-        h = np.diff(s)
-        n_nodes = N if closed else N + 1  # closed: node N is node 0
-        X = ca.MX.sym("X", nx, n_nodes)
-        U = ca.MX.sym("U", nu, n_nodes)
-        na = len(_ASCALE)
-        A = ca.MX.sym("A", na, n_nodes)
-        XM = ca.MX.sym("XM", nx, N) if hs else None
-        UM = ca.MX.sym("UM", nu, N) if hs else None
-        AM = ca.MX.sym("AM", na, N) if hs else None
-        n_p = len(self.design_variables)
-        free_idx = [self.design_variables.index(f) for f in free]
-        P_par = ca.MX.sym("P", n_p)
-        P_free = ca.MX.sym("Pfree", len(free))
-        P = (
-            ca.vertcat(
-                *[P_free[free_idx.index(i)] if i in free_idx else P_par[i] for i in range(n_p)]
-            )
-            if n_p
-            else ca.MX(0, 1)
-        )
-        kap_nodes = self.track.curvature_at(s)
-        kap_mid = self.track.curvature_at(0.5 * (s[:-1] + s[1:]))
-        node_map = self.node.map(n_nodes, "serial")
-        F, DT, G = node_map(X, U, A, P, kap_nodes[:n_nodes].reshape(1, -1))
-        idx_next = list(range(1, N)) + ([0] if closed else [N])
-        X_k, X_k1 = X[:, :N], X[:, idx_next]
-        F_k, F_k1 = F[:, :N], F[:, idx_next]
-        DT_k, DT_k1 = DT[:, :N], DT[:, idx_next]
-        H = ca.DM(h).T
-        defects = []
-        if hs:
-            mid_map = self.node.map(N, "serial")
-            FM, DTM, GM = mid_map(XM, UM, AM, P, kap_mid.reshape(1, -1))
-            defects.append(XM - 0.5 * (X_k + X_k1) - (F_k - F_k1) * ca.repmat(H, nx, 1) / 8)
-            defects.append(X_k1 - X_k - (F_k + 4 * FM + F_k1) * ca.repmat(H, nx, 1) / 6)
-            lap_time = ca.sum2((DT_k + 4 * DTM + DT_k1) * H / 6)
-        else:
-            defects.append(X_k1 - X_k - (F_k + F_k1) * ca.repmat(H, nx, 1) / 2)
-            lap_time = ca.sum2((DT_k + DT_k1) * H / 2)
-        smoothing = self._control_rate_penalty(U, UM, DT, DTM if hs else None, h, idx_next, N)
-        g_parts = [ca.vec(d) for d in defects] + [ca.vec(G)]
-        lbg = [np.zeros(int(d.numel())) for d in defects]
-        ubg = [np.zeros(int(d.numel())) for d in defects]
-        glo, ghi = self._g_bounds
-        n_g_nodes = G.shape[1]
-        lbg.append(np.tile(np.array(glo, dtype=float), n_g_nodes))
-        ubg.append(np.tile(np.array(ghi, dtype=float), n_g_nodes))
-        if hs:
-            g_parts.append(ca.vec(GM))
-            lbg.append(np.tile(np.array(glo, dtype=float), N))
-            ubg.append(np.tile(np.array(ghi, dtype=float), N))
-        parts = [ca.vec(X), ca.vec(U), ca.vec(A)] + (
-            [ca.vec(XM), ca.vec(UM), ca.vec(AM)] if hs else []
-        )
-        w = ca.vertcat(*parts, P_free)
-        nlp = {"x": w, "p": P_par, "f": lap_time + smoothing, "g": ca.vertcat(*g_parts)}
-        lap_of = ca.Function("lap_time", [w, P_par], [lap_time, smoothing])
+        if free not in self._nlps:  # one NLP graph per set of freed variables
+            self._nlps[free] = self._structured(free)
+        structured = self._nlps[free]
         opts = {
             "ipopt.print_level": self.options["print_level"],
             "print_time": False,
@@ -470,7 +431,20 @@ class LapTimeProblem:
             "ipopt.mu_init": self.options["mu_init"],
             "ipopt.sb": "yes",
         }
-        if self.options.get("jit"):
+        opts.update({f"ipopt.{k}": v for k, v in self.options["ipopt_options"].items()})
+        if structured is not None:
+            nlp, layout = structured
+            opts.update(
+                grad_f=layout["grad_f"],
+                jac_g=layout["jac_g"],
+                hess_lag=layout["hess_lag"],
+                calc_lam_p=False,  # the design gradient comes from the kernels (_run)
+                calc_lam_x=False,  # IPOPT's own bound multipliers
+                calc_multipliers=False,
+            )
+        else:
+            nlp, layout = self._nlp_casadi_ad(free)
+        if self.options.get("jit") and structured is None:
             opts.update(
                 jit=True,
                 compiler="shell",
@@ -487,7 +461,8 @@ class LapTimeProblem:
                     "ipopt.warm_start_bound_push": 1e-6,
                     "ipopt.warm_start_slack_bound_push": 1e-6,
                     "ipopt.warm_start_mult_bound_push": 1e-6,
-                    "ipopt.mu_init": 1e-4,
+                    "ipopt.mu_init": self.options["warm_mu_init"],
+                    "ipopt.max_iter": min(self.options["warm_max_iter"], self.options["max_iter"]),
                 }
             )
         if self.options["hessian"] == "limited-memory":
@@ -497,22 +472,257 @@ class LapTimeProblem:
             # sparsity pattern); combine with hessian="limited-memory" as in section IV-C
             opts["ipopt.jacobian_approximation"] = "finite-difference-values"
         solver = ca.nlpsol("laptime", "ipopt", nlp, opts)
-        symbols = dict(w=w, p=P_par, f=nlp["f"], g=nlp["g"], lap=lap_time)
-        layout = dict(
-            nx=nx,
-            nu=nu,
-            na=na,
-            N=N,
-            n_nodes=n_nodes,
-            hs=hs,
-            n_free=len(free),
-            lbg=np.concatenate(lbg),
-            ubg=np.concatenate(ubg),
-            lap_of=lap_of,
-            symbols=symbols,
-        )
         self._solvers[key] = (solver, layout)
         return self._solvers[key]
+
+    def _decision_symbols(self, free):
+        """The NLP's decision variables w = (X, U, A[, XM, UM, AM], P_free), the parameters
+        P_par and the design vector P the node functions see (free entries from w)."""
+        nx, nu, N = len(OCP_STATES), len(CONTROL_NAMES), self.n_intervals
+        hs = self.scheme == "hermite-simpson"
+        n_nodes = N if self.track.closed else N + 1  # closed: node N is node 0
+        na = len(_ASCALE)
+        sym = dict(
+            X=ca.MX.sym("X", nx, n_nodes),
+            U=ca.MX.sym("U", nu, n_nodes),
+            A=ca.MX.sym("A", na, n_nodes),
+            XM=ca.MX.sym("XM", nx, N) if hs else None,
+            UM=ca.MX.sym("UM", nu, N) if hs else None,
+            AM=ca.MX.sym("AM", na, N) if hs else None,
+        )
+        n_p = len(self.design_variables)
+        free_idx = [self.design_variables.index(f) for f in free]
+        P_par = ca.MX.sym("P", n_p)
+        P_free = ca.MX.sym("Pfree", len(free))
+        P = (
+            ca.vertcat(
+                *[P_free[free_idx.index(i)] if i in free_idx else P_par[i] for i in range(n_p)]
+            )
+            if n_p
+            else ca.MX(0, 1)
+        )
+        names = ("X", "U", "A", "XM", "UM", "AM") if hs else ("X", "U", "A")
+        w = ca.vertcat(*[ca.vec(sym[n]) for n in names], P_free)
+        layout = dict(nx=nx, nu=nu, na=na, N=N, n_nodes=n_nodes, hs=hs, n_free=len(free))
+        return sym, w, P_par, P, layout
+
+    def _outer(self, sym, Y, layout):
+        """Lap time, smoothing and constraints (with bounds) from the decision variables and
+        the node outputs ``Y`` (rows dxds, dtds, g; columns the nodes, then the midpoints).
+        Everything here is linear in (w, Y) except the smoothing term."""
+        nx, N, n_nodes, hs = layout["nx"], layout["N"], layout["n_nodes"], layout["hs"]
+        closed = self.track.closed
+        h = np.diff(self.s)
+        X = sym["X"]
+        F, DT, G = Y[:nx, :n_nodes], Y[nx, :n_nodes], Y[nx + 1 :, :n_nodes]
+        idx_next = list(range(1, N)) + ([0] if closed else [N])
+        X_k, X_k1 = X[:, :N], X[:, idx_next]
+        F_k, F_k1 = F[:, :N], F[:, idx_next]
+        DT_k, DT_k1 = DT[:, :N], DT[:, idx_next]
+        H = ca.DM(h).T
+        defects = []
+        FM = DTM = GM = None
+        if hs:
+            FM, DTM, GM = Y[:nx, n_nodes:], Y[nx, n_nodes:], Y[nx + 1 :, n_nodes:]
+            XM = sym["XM"]
+            defects.append(XM - 0.5 * (X_k + X_k1) - (F_k - F_k1) * ca.repmat(H, nx, 1) / 8)
+            defects.append(X_k1 - X_k - (F_k + 4 * FM + F_k1) * ca.repmat(H, nx, 1) / 6)
+            lap_time = ca.sum2((DT_k + 4 * DTM + DT_k1) * H / 6)
+        else:
+            defects.append(X_k1 - X_k - (F_k + F_k1) * ca.repmat(H, nx, 1) / 2)
+            lap_time = ca.sum2((DT_k + DT_k1) * H / 2)
+        smoothing = self._control_rate_penalty(
+            sym["U"], sym["UM"], DT, DTM if hs else None, h, idx_next, N
+        )
+        g_parts = [ca.vec(d) for d in defects] + [ca.vec(G)]
+        lbg = [np.zeros(int(d.numel())) for d in defects]
+        ubg = [np.zeros(int(d.numel())) for d in defects]
+        glo, ghi = self._g_bounds
+        lbg.append(np.tile(np.array(glo, dtype=float), n_nodes))
+        ubg.append(np.tile(np.array(ghi, dtype=float), n_nodes))
+        if hs:
+            g_parts.append(ca.vec(GM))
+            lbg.append(np.tile(np.array(glo, dtype=float), N))
+            ubg.append(np.tile(np.array(ghi, dtype=float), N))
+        return lap_time, smoothing, ca.vertcat(*g_parts), np.concatenate(lbg), np.concatenate(ubg)
+
+    def _curvatures(self, layout):
+        kap = self.track.curvature_at(self.s)[: layout["n_nodes"]]
+        if layout["hs"]:
+            kap = np.concatenate([kap, self.track.curvature_at(0.5 * (self.s[:-1] + self.s[1:]))])
+        return kap
+
+    def _local_inputs(self, sym, P, layout):
+        """The node functions' inputs at every point: nz x n_points (x, u, a, p stacked)."""
+        cols = [ca.vertcat(sym["X"], sym["U"], sym["A"])]
+        if layout["hs"]:
+            cols.append(ca.vertcat(sym["XM"], sym["UM"], sym["AM"]))
+        Z = ca.horzcat(*cols)
+        if P.numel():
+            Z = ca.vertcat(Z, ca.repmat(P, 1, Z.shape[1]))
+        return Z
+
+    def _nlp_casadi_ad(self, free):
+        """The NLP with CasADi's own derivatives of the mapped node function (the earlier
+        path, ``derivatives="casadi"``)."""
+        sym, w, P_par, P, layout = self._decision_symbols(free)
+        nx, nu, na = layout["nx"], layout["nu"], layout["na"]
+        Z = self._local_inputs(sym, P, layout)
+        kap = self._curvatures(layout)
+        n_pts = Z.shape[1]
+        cuts = [0, nx, nx + nu, nx + nu + na]
+        F, DT, G = self.node.map(n_pts, "serial")(
+            Z[cuts[0] : cuts[1], :],
+            Z[cuts[1] : cuts[2], :],
+            Z[cuts[2] : cuts[3], :],
+            P,
+            kap.reshape(1, -1),
+        )
+        Y = ca.vertcat(F, DT, G)
+        lap_time, smoothing, g, lbg, ubg = self._outer(sym, Y, layout)
+        nlp = {"x": w, "p": P_par, "f": lap_time + smoothing, "g": g}
+        layout.update(
+            lbg=lbg,
+            ubg=ubg,
+            lap_of=ca.Function("lap_time", [w, P_par], [lap_time, smoothing]),
+            symbols=dict(w=w, p=P_par, f=nlp["f"], g=g, lap=lap_time),
+        )
+        return nlp, layout
+
+    def _structured(self, free):
+        """The NLP with derivatives assembled from the node kernels (:mod:`fullmodel.kernels`).
+
+        With v = (w, P_par), Y the node outputs at all points (Y = K(Z), Z = S v gathered by a
+        constant selection S) and the outer functions f(w, Y), g(w, Y) of :meth:`_outer`
+        (g linear in both), the chain rule gives
+
+            J_Y = blockdiag(dy_j/dz_j) S,      dg/dv = g_w + g_Y J_Y,
+            grad f = f_w + J_Y^T f_Y,
+            H = sigma T^T d2f/dq2 T + S^T blockdiag(d2(mu_j . y_j)/dz_j^2) S,
+            mu = sigma f_Y + g_Y^T lambda,  T = dq/dv, q = (w, Y),
+
+        which is exact (the tests compare it with CasADi's automatic derivatives). None when
+        ``derivatives="casadi"`` or a quasi-Newton/finite-difference option asks for the
+        earlier path."""
+        if (
+            self.options["derivatives"] != "kernels"
+            or self.options["hessian"] != "exact"
+            or self.options["jacobian"] != "exact"
+        ):
+            return None
+        K = self._node_kernels()
+        sym, w, P_par, P, layout = self._decision_symbols(free)
+        nw, n_p = int(w.numel()), len(self.design_variables)
+        nv = nw + n_p
+        Z = self._local_inputs(sym, P, layout)
+        n_pts = int(Z.shape[1])
+        kap = ca.DM(self._curvatures(layout)).T
+        threads = max(1, int(self.options["threads"]))
+        mode = ("thread", threads) if threads > 1 else ("serial",)
+        kval = K.functions["value"].map(n_pts, *mode)
+        kjac = K.functions["jac"].map(n_pts, *mode)
+        khess = K.functions["hess"].map(n_pts, *mode)
+        ny = K.ny
+        Ysym = ca.MX.sym("Y", ny, n_pts)
+        lap_s, smooth_s, g_s, lbg, ubg = self._outer(sym, Ysym, layout)
+        f_s = lap_s + smooth_s
+        vecY = ca.vec(Ysym)
+        # constant parts of the linear constraints
+        lin = ca.Function("lin", [w, vecY], [ca.jacobian(g_s, w), ca.jacobian(g_s, vecY)])
+        g_w, g_Y = (ca.DM(m) for m in lin(np.zeros(nw), np.zeros(ny * n_pts)))
+        g_w = ca.horzcat(g_w, ca.DM(g_w.shape[0], n_p))
+        lap_Y = ca.DM(ca.Function("lapY", [vecY], [ca.jacobian(lap_s, vecY)])(0.0)).T
+        # selection S: local variable r of point j -> index in v = (w, P_par)
+        nx, nu, na = layout["nx"], layout["nu"], layout["na"]
+        n_nodes, N = layout["n_nodes"], layout["N"]
+        offs, o = {}, 0
+        for name, rows, cols in (("X", nx, n_nodes), ("U", nu, n_nodes), ("A", na, n_nodes)) + (
+            (("XM", nx, N), ("UM", nu, N), ("AM", na, N)) if layout["hs"] else ()
+        ):
+            offs[name] = o
+            o += rows * cols
+        sel_rows, sel_cols = [], []
+        for j in range(n_pts):
+            mid = j >= n_nodes
+            k = j - n_nodes if mid else j
+            base = j * K.nz
+            r = 0
+            for name, size in (
+                (("XM", nx), ("UM", nu), ("AM", na)) if mid else (("X", nx), ("U", nu), ("A", na))
+            ):
+                sel_rows.extend(range(base + r, base + r + size))
+                sel_cols.extend(range(offs[name] + k * size, offs[name] + (k + 1) * size))
+                r += size
+            for i, name in enumerate(self.design_variables):
+                sel_rows.append(base + r + i)
+                sel_cols.append(nw - len(free) + free.index(name) if name in free else nw + i)
+        S = ca.DM(ca.Sparsity.triplet(n_pts * K.nz, nv, sel_rows, sel_cols), 1.0)
+        jac_block = ca.diagcat(*([ca.DM(K.jac_sparsity, 1.0)] * n_pts)).sparsity()
+        hess_block = ca.diagcat(*([ca.DM(K.hess_sparsity, 1.0)] * n_pts)).sparsity()
+        # the functions IPOPT calls
+        Y, Jnz = kjac(Z, kap)
+        J_Y = ca.mtimes(ca.MX(jac_block, ca.vec(Jnz)), S)
+        J = g_w + ca.mtimes(g_Y, J_Y)
+        outer = ca.Function(
+            "outer",
+            [w, vecY],
+            [f_s, g_s, lap_s, smooth_s, ca.gradient(f_s, w), ca.gradient(f_s, vecY)],
+        )
+        f_v, g_v, lap_v, smooth_v, f_w, f_Y = outer(w, ca.vec(Y))
+        Yv = kval(Z, kap)
+        f_val, g_val, lap_val, smooth_val = outer(w, ca.vec(Yv))[:4]
+        grad_v = ca.vertcat(f_w, ca.MX(n_p, 1)) + ca.mtimes(J_Y.T, f_Y)
+        sigma = ca.MX.sym("lam_f")
+        lam = ca.MX.sym("lam_g", g_s.numel())
+        q = ca.vertcat(w, vecY)
+        hess_f = ca.Function("hess_f", [w, vecY], [ca.hessian(f_s, q)[0]])(w, ca.vec(Y))
+        T = ca.vertcat(ca.horzcat(ca.DM.eye(nw), ca.DM(nw, n_p)), J_Y)
+        mu = sigma * f_Y + ca.mtimes(g_Y.T, lam)
+        Hnz = khess(Z, kap, ca.reshape(mu, ny, n_pts))
+        H_nodes = ca.mtimes(S.T, ca.mtimes(ca.MX(hess_block, ca.vec(Hnz)), S))
+        H = sigma * ca.mtimes(T.T, ca.mtimes(hess_f, T)) + H_nodes
+        Hww = H[:nw, :nw]
+        layout.update(
+            lbg=lbg,
+            ubg=ubg,
+            lap_of=ca.Function("lap_time", [w, P_par], [lap_val, smooth_val]),
+            grad_f=ca.Function(
+                "nlp_grad_f", [w, P_par], [f_v, grad_v[:nw]], ["x", "p"], ["f", "grad_f_x"]
+            ),
+            jac_g=ca.Function(
+                "nlp_jac_g", [w, P_par], [g_v, J[:, :nw]], ["x", "p"], ["g", "jac_g_x"]
+            ),
+            hess_lag=ca.Function(
+                "nlp_hess_l",
+                [w, P_par, sigma, lam],
+                [ca.triu(Hww)],
+                ["x", "p", "lam_f", "lam_g"],
+                ["hess_gamma_x_x"],
+            ),
+            # at a solution: d(objective)/dp = mu^T dY/dp, and what the lap's own gradient
+            # needs (_lap_gradient)
+            objective_p=ca.Function(
+                "objective_p",
+                [w, P_par, lam],
+                [ca.substitute(ca.mtimes(J_Y[:, nw:].T, mu), sigma, 1.0)],
+            ),
+            sensitivity=ca.Function(
+                "lap_sensitivity",
+                [w, P_par, lam],
+                [ca.substitute(H, sigma, 1.0), J, g_v, ca.mtimes(J_Y.T, lap_Y)],
+            ),
+            kernels=K,
+        )
+        nlp = {"x": w, "p": P_par, "f": f_val, "g": g_val}
+        return nlp, layout
+
+    def _node_kernels(self):
+        if getattr(self, "_kernels", None) is None:
+            from fullmodel.kernels import NodeKernels
+
+            self._kernels = NodeKernels(self.node)
+            self._kernels.use_compiled(self.options["compile"])
+        return self._kernels
 
     def _lap_gradient(self, solver, layout, w, lam_g, lam_x, p, lbx, ubx) -> np.ndarray:
         """d(lap time)/dp at a solution of the smoothed problem (objective = lap + smoothing).
@@ -535,31 +745,41 @@ class LapTimeProblem:
         import scipy.sparse as sparse
         from scipy.sparse.linalg import splu
 
-        sym = layout["symbols"]
-        if "sensitivity" not in layout:
-            lam = ca.MX.sym("lam_g", sym["g"].numel())
-            grad_l = ca.gradient(sym["f"] + ca.dot(lam, sym["g"]), sym["w"])
-            layout["sensitivity"] = ca.Function(
-                "lap_sensitivity",
-                [sym["w"], sym["p"], lam],
-                [
-                    ca.jacobian(grad_l, sym["p"]),
-                    ca.jacobian(sym["g"], sym["p"]),
-                    ca.gradient(sym["lap"], sym["w"]),
-                    ca.jacobian(sym["lap"], sym["p"]),
-                ],
-            )
-
         def scipy_of(matrix):
             rows, cols = matrix.sparsity().get_triplet()
             return sparse.csc_matrix(
                 (np.asarray(matrix.nonzeros()), (rows, cols)), shape=matrix.shape
             )
 
-        H = scipy_of(ca.triu2symm(solver.get_function("nlp_hess_l")(w, p, 1.0, lam_g)))
-        g_val, jac = solver.get_function("nlp_jac_g")(w, p)
-        J = scipy_of(jac).tocsr()
-        hwp, gp, lap_w, lap_p = (np.asarray(v) for v in layout["sensitivity"](w, p, lam_g))
+        nw = len(w)
+        if "symbols" not in layout:  # structured derivatives: one call gives every block
+            H_v, J_v, g_val, lap_v = layout["sensitivity"](w, p, lam_g)
+            H_v, J_v = scipy_of(H_v), scipy_of(J_v).tocsr()
+            H = H_v[:nw][:, :nw]
+            J = J_v[:, :nw]
+            hwp = H_v[:nw][:, nw:].toarray()
+            gp = J_v[:, nw:].toarray()
+            lap_v = np.asarray(lap_v).ravel()
+            lap_w, lap_p = lap_v[:nw], lap_v[nw:]
+        else:
+            sym = layout["symbols"]
+            if "sensitivity" not in layout:
+                lam = ca.MX.sym("lam_g", sym["g"].numel())
+                grad_l = ca.gradient(sym["f"] + ca.dot(lam, sym["g"]), sym["w"])
+                layout["sensitivity"] = ca.Function(
+                    "lap_sensitivity",
+                    [sym["w"], sym["p"], lam],
+                    [
+                        ca.jacobian(grad_l, sym["p"]),
+                        ca.jacobian(sym["g"], sym["p"]),
+                        ca.gradient(sym["lap"], sym["w"]),
+                        ca.jacobian(sym["lap"], sym["p"]),
+                    ],
+                )
+            H = scipy_of(ca.triu2symm(solver.get_function("nlp_hess_l")(w, p, 1.0, lam_g)))
+            g_val, jac = solver.get_function("nlp_jac_g")(w, p)
+            J = scipy_of(jac).tocsr()
+            hwp, gp, lap_w, lap_p = (np.asarray(v) for v in layout["sensitivity"](w, p, lam_g))
         g_val = np.asarray(g_val).ravel()
         lbg, ubg = layout["lbg"], layout["ubg"]
         equal = lbg == ubg
@@ -574,9 +794,7 @@ class LapTimeProblem:
         ineq = np.flatnonzero(~equal)
         J_E, J_I = J[np.flatnonzero(equal)][:, keep], J[ineq][:, keep]
         top = (
-            H[keep][:, keep]
-            + J_I.T @ sparse.diags(sigma[ineq]) @ J_I
-            + sparse.diags(sigma_x[keep])
+            H[keep][:, keep] + J_I.T @ sparse.diags(sigma[ineq]) @ J_I + sparse.diags(sigma_x[keep])
         )
         K = sparse.bmat([[top, J_E.T], [J_E, None]], format="csc")
         rhs = np.concatenate([lap_w.ravel()[keep], np.zeros(J_E.shape[0])])
@@ -835,6 +1053,15 @@ class LapTimeProblem:
             box[name] = (lo, hi)
         return self._run(design or {}, free, box, warm_start)
 
+    def _cold_start(self, layout, p, free, warm_start) -> np.ndarray:
+        """A start without multipliers: the neighbour's trajectory interpolated onto this
+        mesh, else the QSS guess."""
+        if warm_start is not None:
+            w0 = self._guess_from(warm_start, layout, p)
+        else:
+            w0, _ = self._qss_guess(layout, p)
+        return np.concatenate([w0, [p[self.design_variables.index(f)] for f in free]])
+
     def _run(self, design, free, box, warm_start) -> LapTimeResult:
         p = self.model.params(design)
         solver, layout = self._solver_for(free)
@@ -855,31 +1082,48 @@ class LapTimeProblem:
             w0[len(w0) - len(free) :] = [p[self.design_variables.index(f)] for f in free]
             duals = dict(lam_x0=raw["lam_x"], lam_g0=raw["lam_g"])
         else:
-            if warm_start is not None:
-                w0 = self._guess_from(warm_start, layout, p)
-            else:
-                w0, _ = self._qss_guess(layout, p)
-            w0 = np.concatenate([w0, [p[self.design_variables.index(f)] for f in free]])
-        w0 = np.clip(w0, lbx, ubx)
+            w0 = self._cold_start(layout, p, free, warm_start)
         t0 = time.perf_counter()
         attempts = []
 
-        def attempt(run, mu_strategy):
+        def attempt(run, mu_strategy, x0, duals):
             ta = time.perf_counter()
-            out = run(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=layout["lbg"], ubg=layout["ubg"], **duals)
+            out = run(
+                x0=np.clip(x0, lbx, ubx),
+                p=p,
+                lbx=lbx,
+                ubx=ubx,
+                lbg=layout["lbg"],
+                ubg=layout["ubg"],
+                **duals,
+            )
             st = run.stats()
-            attempts.append(dict(mu_strategy=mu_strategy, warm=bool(duals),
-                                 status=st.get("return_status", "unknown"),
-                                 iterations=int(st.get("iter_count", -1)),
-                                 seconds=round(time.perf_counter() - ta, 3)))
+            attempts.append(
+                dict(
+                    mu_strategy=mu_strategy,
+                    warm=bool(duals),
+                    status=st.get("return_status", "unknown"),
+                    iterations=int(st.get("iter_count", -1)),
+                    seconds=round(time.perf_counter() - ta, 3),
+                )
+            )
             return out, st
 
-        sol, stats = attempt(solver, self.options["mu_strategy"])
+        sol, stats = attempt(solver, self.options["mu_strategy"], w0, duals)
+        if not stats.get("success", False) and duals:
+            # a warm start that fails or needs more than warm_max_iter iterations (a typical
+            # one takes 4-12) is abandoned early: solve cold from the QSS guess instead
+            solver, layout = self._solver_for(free)
+            sol, stats = attempt(
+                solver, self.options["mu_strategy"], self._cold_start(layout, p, free, None), {}
+            )
         if not stats.get("success", False) and self.options["mu_strategy"] == "adaptive":
             # the adaptive barrier update is faster but not always robust (OCP_NOTES):
             # retry once from the same start with the monotone update
-            retry, _ = self._solver_for(free, warm=bool(duals), mu_strategy="monotone")
-            sol, stats = attempt(retry, "monotone")
+            retry, _ = self._solver_for(free, mu_strategy="monotone")
+            sol, stats = attempt(
+                retry, "monotone", self._cold_start(layout, p, free, warm_start), {}
+            )
         elapsed = time.perf_counter() - t0
         status = stats.get("return_status", "unknown")
         success = bool(stats.get("success", False))
@@ -887,7 +1131,12 @@ class LapTimeProblem:
         p_used = p.copy()
         for k, f in enumerate(free):
             p_used[self.design_variables.index(f)] = w[-len(free) + k]
-        lam_p = np.asarray(sol["lam_p"]).ravel()
+        if "objective_p" in layout:  # structured: d(objective)/dp from the kernels
+            lam_p = -np.asarray(
+                layout["objective_p"](w, p, np.asarray(sol["lam_g"]).ravel())
+            ).ravel()
+        else:
+            lam_p = np.asarray(sol["lam_p"]).ravel()
         gradient = {}
         if success:
             # envelope theorem: d(lap time)/dp = -lam_p (CasADi's sign convention, checked
@@ -925,7 +1174,9 @@ class LapTimeProblem:
             track=self.track.name,
             free=free,
             raw=dict(
-                x=w, lam_g=np.asarray(sol["lam_g"]).ravel(), lam_x=np.asarray(sol["lam_x"]).ravel()
+                x=w,
+                lam_g=np.asarray(sol["lam_g"]).ravel(),
+                lam_x=np.asarray(sol["lam_x"]).ravel(),
             ),
         )
 

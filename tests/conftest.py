@@ -2,9 +2,22 @@
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
+
+# compiled kernels (fullmodel.kernels) go to a throwaway cache, never the user's; the suite runs
+# the virtual-machine kernels (the same formulation and derivatives) unless CHICANE_COMPILE is
+# set, and tests/test_kernels.py exercises the compiled path and its cache explicitly
+if "CHICANE_CACHE_DIR" not in os.environ:
+    _cache = tempfile.mkdtemp(prefix="chicane-test-cache-")
+    os.environ["CHICANE_CACHE_DIR"] = _cache
+    atexit.register(shutil.rmtree, _cache, ignore_errors=True)
+os.environ.setdefault("CHICANE_COMPILE", "off")
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
