@@ -10,6 +10,7 @@ Bad input gives one line on stderr naming the file, key or value, and exit statu
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -165,6 +166,7 @@ def _solve(args) -> int:
         max_wall_time=args.time_limit,
         print_level=5 if args.verbose else 0,
         model_options=_model_options(args),
+        threads=args.threads,
     )
     print(f"built in {problem.build_time_s:.1f} s; solving ...", flush=True)
     if free:
@@ -441,6 +443,10 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--plot", help="folder for the paper's figures (racing line, speed, "
                        "loads, tire forces)")
     solve.add_argument("--time-limit", type=float, default=1800.0, help="solver wall time [s]")
+    solve.add_argument(
+        "--threads", type=int, default=min(2, os.cpu_count() or 1),
+        help="threads for the node kernels of this one solve (campaign workers use one each)",
+    )
     solve.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
     _add_model_arguments(solve)
     solve.set_defaults(func=_solve)

@@ -89,7 +89,7 @@ class NodeKernels:
     symmetric, both triangles) give the order of the kernels' nonzero outputs.
     """
 
-    def __init__(self, node: ca.Function):
+    def __init__(self, node: ca.Function, point=None):
         sizes = [node.nnz_in(i) for i in range(node.n_in())]
         self.nx, self.nu, self.na, self.np = sizes[:4]
         self.nz = self.nx + self.nu + self.na + self.np
@@ -112,6 +112,7 @@ class NodeKernels:
         }
         self.functions = dict(self.vm)
         self.compiled: Path | None = None
+        self._point = point
 
     def source(self) -> str:
         """The C source of the three kernels (deterministic for a given model)."""
@@ -124,11 +125,17 @@ class NodeKernels:
         return cg.dump()
 
     def test_point(self):
-        """A fixed, non-trivial point to compare compiled and virtual-machine kernels."""
+        """A fixed point to compare compiled and virtual-machine kernels: the physical point
+        given at construction (a rolling car, the vehicle's design) with a fixed small
+        perturbation, else a random one near zero; random output weights."""
         rng = np.random.default_rng(12345)
-        z = 0.1 * rng.standard_normal(self.nz)
+        if self._point is not None:
+            z0, kappa = self._point
+            z = np.asarray(z0, dtype=float) * (1 + 1e-3 * rng.standard_normal(self.nz))
+        else:
+            z, kappa = 0.1 * rng.standard_normal(self.nz), 1e-3
         mu = rng.standard_normal(self.ny)
-        return z, 1e-3, mu
+        return z, kappa, mu
 
     def agree(self, functions: dict, rtol: float = 1e-9) -> str | None:
         """None when ``functions`` reproduce the VM kernels at the test point, else why not."""
@@ -146,9 +153,12 @@ class NodeKernels:
                 r, g = np.asarray(r).ravel(), np.asarray(g).ravel()
                 if r.shape != g.shape:
                     return f"kernel {name!r} has {g.size} outputs, expected {r.size}"
+                if not np.array_equal(np.isfinite(r), np.isfinite(g)):
+                    return f"kernel {name!r} is finite where the model is not, or not where it is"
+                r, g = r[np.isfinite(r)], g[np.isfinite(g)]
                 scale = max(1.0, float(np.max(np.abs(r))) if r.size else 1.0)
                 err = float(np.max(np.abs(r - g))) / scale if r.size else 0.0
-                if not np.isfinite(err) or err > rtol:
+                if err > rtol:
                     return f"kernel {name!r} differs from the model by {err:.3g} (relative)"
         return None
 
@@ -295,4 +305,5 @@ def load_or_build(kernels: NodeKernels, flags=FLAGS, root: Path | None = None):
         try:
             return _load(entry, kernels), entry
         except ValueError as why:
+            shutil.rmtree(entry, ignore_errors=True)  # never left for a later load
             raise KernelCacheError(f"freshly built kernels in {entry} are unusable: {why}") from why

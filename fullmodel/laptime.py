@@ -209,7 +209,23 @@ class LapTimeProblem:
     with its ~16,000 inequality terms, outweighs a 100 s lap and walks a nearly feasible
     start towards the analytic centre: Catalunya stuck at 162 s), ``model_options``
     (:class:`~fullmodel.model.ModelOptions`: force points, brake model),
-    ``control_rate_weight`` and ``control_rate_ref`` (the smoothing term, module docstring).
+    ``control_rate_weight`` and ``control_rate_ref`` (the smoothing term, module docstring),
+    ``ipopt_options`` (extra IPOPT options, without the ``ipopt.`` prefix).
+
+    Speed: ``derivatives="kernels"`` (default) assembles the NLP's Jacobian and Hessian from
+    per-point node kernels (:meth:`_structured`, :mod:`fullmodel.kernels`); ``compile``
+    ("auto" by default through ``CHICANE_COMPILE``; "on", "off") runs them as C compiled once
+    per model structure into the user's cache; ``threads`` evaluates them on several threads
+    (one solve alone; campaign workers keep one core each); ``derivatives="casadi"`` is
+    CasADi's own AD of the mapped graph (the earlier path, 3-4x slower, the same iterates).
+    Warm starts (a neighbour's primal-dual solution on the same mesh) restart the barrier at
+    ``warm_mu_init`` when no design variable moved by more than 5% of its catalogue range, at
+    1e-4 up to 25%, and farther neighbours get a cold start (``warm_mu_init`` = 1e-8: a 2%
+    design change then takes 4 iterations on Catalunya where
+    1e-4 took 19 and 1e-6 took 8; a first-order prediction of the new solution from the
+    KKT sensitivities saved no iteration at either size, so it is not used) and give up after
+    ``warm_max_iter`` iterations for a cold start from the QSS guess; every attempt is in
+    :attr:`LapTimeResult.attempts`.
     """
 
     def __init__(
@@ -243,7 +259,7 @@ class LapTimeProblem:
         compile: str | None = None,
         threads: int = 1,
         warm_mu_init: float = 1e-8,
-        warm_max_iter: int = 60,
+        warm_max_iter: int = 40,
     ):
         if scheme not in SCHEMES:
             raise ProblemError(f"scheme = {scheme!r}; expected one of {', '.join(SCHEMES)}")
@@ -412,8 +428,12 @@ class LapTimeProblem:
         return ca.vertcat(xd[0] - full[5] * full[1], xd[1] + full[5] * full[0], xd[2:14])
 
     # ------------------------------------------------------------------ NLP
-    def _solver_for(self, free: tuple, warm: bool = False, mu_strategy: str | None = None):
+    def _solver_for(self, free: tuple, warm: bool | float = False, mu_strategy: str | None = None):
+        """The IPOPT solver (and NLP layout) for ``free``; ``warm`` is False for a cold start,
+        else True (barrier restarted at ``warm_mu_init``) or the barrier to restart at."""
         mu_strategy = mu_strategy or self.options["mu_strategy"]
+        if warm is True:
+            warm = self.options["warm_mu_init"]
         key = (free, self.options["hessian"], self.options["jacobian"], warm, mu_strategy)
         if key in self._solvers:
             return self._solvers[key]
@@ -461,7 +481,7 @@ class LapTimeProblem:
                     "ipopt.warm_start_bound_push": 1e-6,
                     "ipopt.warm_start_slack_bound_push": 1e-6,
                     "ipopt.warm_start_mult_bound_push": 1e-6,
-                    "ipopt.mu_init": self.options["warm_mu_init"],
+                    "ipopt.mu_init": float(warm),
                     "ipopt.max_iter": min(self.options["warm_max_iter"], self.options["max_iter"]),
                 }
             )
@@ -720,7 +740,14 @@ class LapTimeProblem:
         if getattr(self, "_kernels", None) is None:
             from fullmodel.kernels import NodeKernels
 
-            self._kernels = NodeKernels(self.node)
+            # the self-check point: the static equilibrium at 30 m/s, the vehicle's design
+            eq = static_equilibrium(self.model, 30.0)
+            x = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
+            z = np.concatenate(
+                [(x - self._ref) / self._xs, np.zeros(len(CONTROL_NAMES) + len(_ASCALE)),
+                 self.model.params({})]
+            )
+            self._kernels = NodeKernels(self.node, point=(z, 1e-3))
             self._kernels.use_compiled(self.options["compile"])
         return self._kernels
 
@@ -1075,9 +1102,17 @@ class LapTimeProblem:
             and warm_start.n_nodes == layout["n_nodes"]
             and warm_start.track == self.track.name
         )
-        if same_mesh:
-            # same mesh and variables: reuse the primal and dual solution as it stands
-            solver, layout = self._solver_for(free, warm=True)
+        # how far the neighbour is: the largest design change as a share of its catalogue range
+        old_p = self.model.params(warm_start.design) if same_mesh else p
+        spans = np.array([CATALOGUE[n].high - CATALOGUE[n].low for n in self.design_variables])
+        distance = float(np.max(np.abs(p - old_p) / spans)) if len(spans) else 0.0
+        if same_mesh and distance <= 0.25:
+            # same mesh and variables, a near neighbour: reuse the primal and dual solution;
+            # the barrier restarts at warm_mu_init for a small change (<= 5% of a range: 4-5
+            # iterations on Catalunya and Norisring for 2%), at 1e-4 for a larger one (from
+            # 1e-8 such starts ran into the iteration cap on Norisring)
+            mu0 = self.options["warm_mu_init"] if distance <= 0.05 else 1e-4
+            solver, layout = self._solver_for(free, warm=mu0)
             w0 = raw["x"].copy()
             w0[len(w0) - len(free) :] = [p[self.design_variables.index(f)] for f in free]
             duals = dict(lam_x0=raw["lam_x"], lam_g0=raw["lam_g"])
