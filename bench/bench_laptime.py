@@ -147,6 +147,7 @@ def _timed_problem(car, track, args, **kw):
 
 
 def speed(car, args):
+    import os
     import statistics
     import tempfile
 
@@ -162,10 +163,8 @@ def speed(car, args):
             ("compiled, warm cache, 2 threads", dict(compile="on", threads=2), False),
         ):
             if fresh:
-                kernels_root = tempfile.mkdtemp(prefix="chicane-bench-cache-")
-                import os
-
-                os.environ["CHICANE_CACHE_DIR"] = kernels_root
+                # an empty cache for this row and the rows after it (remove it by hand)
+                os.environ["CHICANE_CACHE_DIR"] = tempfile.mkdtemp(prefix="chicane-bench-cache-")
             times, built = [], []
             for _ in range(args.repeat if not fresh else 1):
                 problem, build = _timed_problem(car, track, args, **kw)
