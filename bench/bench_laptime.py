@@ -185,7 +185,7 @@ def speed(car, args):
             w = problem.solve({"gear_ratio": g0 * (1.02 if k % 2 == 0 else 0.98)}, warm_start=r)
             warm.append(w.solve_time_s)
         print(
-            f"{track:10s} {'warm start, gear ratio +-2%':34s} solve "
+            f"{track:10s} {'warm start (2 threads), gear ratio +-2%':34s} solve "
             f"{statistics.median(warm):6.2f} s (median of {len(warm)})  iter {w.iterations}  "
             f"attempts {[(a['status'], a['iterations']) for a in w.attempts]}",
             flush=True,
@@ -238,7 +238,8 @@ def throughput(car, args):
         r = problem.solve(d, warm_start=near)
         solved.append(r)
         times.append(r.solve_time_s)
-        print(f"  new  design {i:2d} {'warm' if near else 'cold'} solve {r.solve_time_s:6.1f} s  "
+        start_kind = "warm" if r.attempts and r.attempts[0]["warm"] else "cold"
+        print(f"  new  design {i:2d} {start_kind} solve {r.solve_time_s:6.1f} s  "
               f"iter {r.iterations:3d} lap {r.lap_time_s:.3f}  "
               f"{[(a['status'][:14], a['iterations']) for a in r.attempts]}", flush=True)
     new_wall = time.perf_counter() - t0

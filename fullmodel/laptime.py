@@ -247,8 +247,6 @@ class LapTimeProblem:
         slip_angle_max: float = 0.25,
         brake_torque_max: float = 2000.0,
         print_level: int = 0,
-        jit: bool = False,
-        jit_flags=("-O1",),
         mu_strategy: str = "monotone",
         model_options: ModelOptions | None = None,
         control_rate_weight: float = CONTROL_RATE_WEIGHT,
@@ -296,8 +294,6 @@ class LapTimeProblem:
             max_iter=max_iter,
             max_wall_time=max_wall_time,
             print_level=print_level,
-            jit=jit,
-            jit_flags=list(jit_flags),
             mu_strategy=mu_strategy,
             control_rate_weight=float(control_rate_weight),
             mu_init=float(mu_init),
@@ -330,6 +326,7 @@ class LapTimeProblem:
         self.n_intervals = len(self.s) - 1
         eq = static_equilibrium(self.model, 30.0)
         self._ref = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
+        self._x_rolling = self._ref.copy()  # the car rolling at 30 m/s (kernel self-check)
         for name in (
             ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate")
             + tuple(f"zdot_{c}" for c in CORNERS)
@@ -464,14 +461,6 @@ class LapTimeProblem:
             )
         else:
             nlp, layout = self._nlp_casadi_ad(free)
-        if self.options.get("jit") and structured is None:
-            opts.update(
-                jit=True,
-                compiler="shell",
-                jit_cleanup=True,
-                jit_temp_suffix=True,
-                jit_options={"flags": self.options.get("jit_flags", ["-O1"]), "verbose": False},
-            )
         if warm:
             # primal-dual warm start from a solution on the same mesh: start IPOPT near the
             # solution (small barrier, multipliers kept, bounds pushed only slightly)
@@ -731,7 +720,6 @@ class LapTimeProblem:
                 [w, P_par, lam],
                 [ca.substitute(H, sigma, 1.0), J, g_v, ca.mtimes(J_Y.T, lap_Y)],
             ),
-            kernels=K,
         )
         nlp = {"x": w, "p": P_par, "f": f_val, "g": g_val}
         return nlp, layout
@@ -741,11 +729,13 @@ class LapTimeProblem:
             from fullmodel.kernels import NodeKernels
 
             # the self-check point: the static equilibrium at 30 m/s, the vehicle's design
-            eq = static_equilibrium(self.model, 30.0)
-            x = np.array([eq.state[i] for i in _DYN] + [0.0, 0.0])
+            x = self._x_rolling
             z = np.concatenate(
-                [(x - self._ref) / self._xs, np.zeros(len(CONTROL_NAMES) + len(_ASCALE)),
-                 self.model.params({})]
+                [
+                    (x - self._ref) / self._xs,
+                    np.zeros(len(CONTROL_NAMES) + len(_ASCALE)),
+                    self.model.params({}),
+                ]
             )
             self._kernels = NodeKernels(self.node, point=(z, 1e-3))
             self._kernels.use_compiled(self.options["compile"])
@@ -1103,7 +1093,13 @@ class LapTimeProblem:
             and warm_start.track == self.track.name
         )
         # how far the neighbour is: the largest design change as a share of its catalogue range
-        old_p = self.model.params(warm_start.design) if same_mesh else p
+        old_p = (
+            self.model.params(
+                {k: v for k, v in warm_start.design.items() if k in self.design_variables}
+            )
+            if same_mesh
+            else p
+        )
         spans = np.array([CATALOGUE[n].high - CATALOGUE[n].low for n in self.design_variables])
         distance = float(np.max(np.abs(p - old_p) / spans)) if len(spans) else 0.0
         if same_mesh and distance <= 0.25:
@@ -1154,7 +1150,7 @@ class LapTimeProblem:
             )
         if not stats.get("success", False) and self.options["mu_strategy"] == "adaptive":
             # the adaptive barrier update is faster but not always robust (OCP_NOTES):
-            # retry once from the same start with the monotone update
+            # retry once, cold (neighbour's trajectory or QSS guess), with the monotone update
             retry, _ = self._solver_for(free, mu_strategy="monotone")
             sol, stats = attempt(
                 retry, "monotone", self._cold_start(layout, p, free, warm_start), {}
