@@ -11,9 +11,11 @@ differentiated once, per point, into three kernels of the local variables z = (x
 * ``hess``: the nonzeros of d2(mu . y)/dz2 for output weights mu (fixed symmetric pattern);
 
 and :class:`~fullmodel.laptime.LapTimeProblem` assembles the NLP's derivatives from them with
-constant sparse matrices. Evaluated in CasADi's virtual machine these kernels are already about
-3x cheaper than CasADi's automatic derivatives of the ``map``-ped graph; compiled to C they are
-10-20x cheaper again (``bench/bench_laptime.py cache``).
+constant sparse matrices. Measured on Catalunya (HS 20 m, 464 points, one core): CasADi's
+automatic Hessian of the ``map``-ped graph took about 1 s per IPOPT iteration; the Hessian kernel
+takes 210 ms in CasADi's virtual machine and 49 ms compiled with gcc -O1 (Jacobian kernel: 74 ms
+and 13 ms), so a whole cold solve went from 105 s to 44 s (virtual machine) and 25 s (compiled),
+most of the rest being IPOPT's own linear algebra (``bench/bench_laptime.py speed``).
 
 Compiled code is kept on disk (:func:`cache_dir`: ``$CHICANE_CACHE_DIR``, else
 ``$XDG_CACHE_HOME/chicane``, else ``~/.cache/chicane``), one folder per entry named by the

@@ -228,6 +228,11 @@ class LapTimeProblem:
     :attr:`LapTimeResult.attempts`.
     """
 
+    # warm-start policy (_run): a neighbour within WARM_NEAR of a range restarts the barrier at
+    # warm_mu_init, within WARM_FAR at 1e-4; farther ones start cold
+    WARM_NEAR = 0.05
+    WARM_FAR = 0.25
+
     def __init__(
         self,
         vehicle: Vehicle,
@@ -1102,12 +1107,12 @@ class LapTimeProblem:
         )
         spans = np.array([CATALOGUE[n].high - CATALOGUE[n].low for n in self.design_variables])
         distance = float(np.max(np.abs(p - old_p) / spans)) if len(spans) else 0.0
-        if same_mesh and distance <= 0.25:
+        if same_mesh and distance <= self.WARM_FAR:
             # same mesh and variables, a near neighbour: reuse the primal and dual solution;
             # the barrier restarts at warm_mu_init for a small change (<= 5% of a range: 4-5
             # iterations on Catalunya and Norisring for 2%), at 1e-4 for a larger one (from
             # 1e-8 such starts ran into the iteration cap on Norisring)
-            mu0 = self.options["warm_mu_init"] if distance <= 0.05 else 1e-4
+            mu0 = self.options["warm_mu_init"] if distance <= self.WARM_NEAR else 1e-4
             solver, layout = self._solver_for(free, warm=mu0)
             w0 = raw["x"].copy()
             w0[len(w0) - len(free) :] = [p[self.design_variables.index(f)] for f in free]
