@@ -212,6 +212,15 @@ class LapTimeProblem:
     ``control_rate_weight`` and ``control_rate_ref`` (the smoothing term, module docstring),
     ``ipopt_options`` (extra IPOPT options, without the ``ipopt.`` prefix).
 
+    Cold starts set the equality multipliers to zero (``constr_mult_init_max`` 0) and the
+    bound multipliers to mu/slack (``bound_mult_init_method`` "mu-based"). IPOPT's default
+    least-squares multiplier estimate at a guess that is far from feasible (scaled defects
+    near 9) gives large multipliers whose constraint curvature makes the Hessian indefinite:
+    about 30 iterations of Hessian regularisation and short steps. Measured at HS 20 m
+    (defaults -> these): Catalunya 55 -> 31 iterations, Norisring 61 -> 36, Monza 60 -> 40,
+    Nuerburgring 39 -> 31, each to the same lap (1e-6 s). Either can be overridden through
+    ``ipopt_options``.
+
     Speed: ``derivatives="kernels"`` (default) assembles the NLP's Jacobian and Hessian from
     per-point node kernels (:meth:`_structured`, :mod:`fullmodel.kernels`); ``compile``
     ("auto" by default through ``CHICANE_COMPILE``; "on", "off") runs them as C compiled once
@@ -452,6 +461,10 @@ class LapTimeProblem:
             "ipopt.mu_strategy": mu_strategy,
             "ipopt.mu_init": self.options["mu_init"],
             "ipopt.sb": "yes",
+            # cold start: equality multipliers at 0 instead of IPOPT's least-squares estimate,
+            # bound multipliers mu/slack (class docstring: a third fewer iterations)
+            "ipopt.constr_mult_init_max": 0.0,
+            "ipopt.bound_mult_init_method": "mu-based",
         }
         opts.update({f"ipopt.{k}": v for k, v in self.options["ipopt_options"].items()})
         if structured is not None:
