@@ -238,10 +238,10 @@ def throughput(car, args):
         r = problem.solve(d, warm_start=near)
         solved.append(r)
         times.append(r.solve_time_s)
-        start_kind = "warm" if r.attempts and r.attempts[0]["warm"] else "cold"
-        print(f"  new  design {i:2d} {start_kind} solve {r.solve_time_s:6.1f} s  "
-              f"iter {r.iterations:3d} lap {r.lap_time_s:.3f}  "
-              f"{[(a['status'][:14], a['iterations']) for a in r.attempts]}", flush=True)
+        runs = [(a["start"], a["distance"], a["status"][:14], a["iterations"])
+                for a in r.attempts]
+        print(f"  new  design {i:2d} solve {r.solve_time_s:6.1f} s  "
+              f"iter {r.iterations:3d} lap {r.lap_time_s:.3f}  {runs}", flush=True)
     new_wall = time.perf_counter() - t0
     # the earlier path: rebuild + cold solve, CasADi's own derivatives, same designs
     n_old = min(args.baseline_designs, len(designs))

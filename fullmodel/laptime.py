@@ -123,9 +123,12 @@ class LapTimeResult:
     """One solve. ``trajectory`` holds s, t, states, controls and derived signals on the mesh;
     ``lap_time_s`` is the lap, ``objective`` the lap plus the control-smoothing term.
     ``attempts`` records every IPOPT run of the solve (barrier strategy, warm or cold start,
-    status, iterations, seconds): with ``mu_strategy="adaptive"`` a failed first run is
-    retried with the monotone update, and ``iterations`` / ``solve_time_s`` are the totals
-    over all runs, so a long failing first attempt is visible."""
+    what it started from: ``start`` = "warm" (the neighbour's primal-dual solution),
+    "neighbour" (its trajectory) or "qss"; ``distance``, the neighbour's largest design change
+    as a share of the catalogue range; status, iterations, seconds): a warm start past its
+    cap is followed by a cold one, with ``mu_strategy="adaptive"`` a failed run is retried
+    with the monotone update, and ``iterations`` / ``solve_time_s`` are the totals over all
+    runs, so a long failing first attempt is visible."""
 
     success: bool
     status: str
@@ -229,11 +232,13 @@ class LapTimeProblem:
     CasADi's own AD of the mapped graph (the earlier path, 3-4x slower, the same iterates).
     Warm starts (a neighbour's primal-dual solution on the same mesh) restart the barrier at
     ``warm_mu_init`` when no design variable moved by more than 5% of its catalogue range, at
-    1e-4 up to 25%, and farther neighbours get a cold start (``warm_mu_init`` = 1e-8: a 2%
+    1e-4 up to 25%, and farther neighbours get a cold start from the QSS guess (a near
+    design on another mesh starts from its trajectory; ``warm_mu_init`` = 1e-8: a 2%
     design change then takes 4 iterations on Catalunya where
     1e-4 took 19 and 1e-6 took 8; a first-order prediction of the new solution from the
     KKT sensitivities saved no iteration at either size, so it is not used) and give up after
-    ``warm_max_iter`` iterations for a cold start from the QSS guess; every attempt is in
+    ``warm_max_iter`` iterations (fewer once cold solves have been seen: :meth:`_warm_cap`)
+    for a cold start from the QSS guess; every attempt is in
     :attr:`LapTimeResult.attempts`.
     """
 
@@ -318,6 +323,7 @@ class LapTimeProblem:
             warm_mu_init=float(warm_mu_init),
             warm_max_iter=int(warm_max_iter),
         )
+        self._cold_iterations: list[int] = []  # successful cold solves (_warm_cap)
         self.control_rate_ref = dict(CONTROL_RATE_REF) | dict(control_rate_ref or {})
         self.limits = dict(
             fz_min=fz_min,
@@ -439,13 +445,21 @@ class LapTimeProblem:
         return ca.vertcat(xd[0] - full[5] * full[1], xd[1] + full[5] * full[0], xd[2:14])
 
     # ------------------------------------------------------------------ NLP
-    def _solver_for(self, free: tuple, warm: bool | float = False, mu_strategy: str | None = None):
+    def _solver_for(
+        self,
+        free: tuple,
+        warm: bool | float = False,
+        mu_strategy: str | None = None,
+        cap: int | None = None,
+    ):
         """The IPOPT solver (and NLP layout) for ``free``; ``warm`` is False for a cold start,
-        else True (barrier restarted at ``warm_mu_init``) or the barrier to restart at."""
+        else True (barrier restarted at ``warm_mu_init``) or the barrier to restart at; ``cap``
+        the iteration limit of a warm start (default ``warm_max_iter``)."""
         mu_strategy = mu_strategy or self.options["mu_strategy"]
         if warm is True:
             warm = self.options["warm_mu_init"]
-        key = (free, self.options["hessian"], self.options["jacobian"], warm, mu_strategy)
+        cap = int(cap or self.options["warm_max_iter"]) if warm else None
+        key = (free, self.options["hessian"], self.options["jacobian"], warm, mu_strategy, cap)
         if key in self._solvers:
             return self._solvers[key]
         if free not in self._nlps:  # one NLP graph per set of freed variables
@@ -489,7 +503,7 @@ class LapTimeProblem:
                     "ipopt.warm_start_slack_bound_push": 1e-6,
                     "ipopt.warm_start_mult_bound_push": 1e-6,
                     "ipopt.mu_init": float(warm),
-                    "ipopt.max_iter": min(self.options["warm_max_iter"], self.options["max_iter"]),
+                    "ipopt.max_iter": min(cap, self.options["max_iter"]),
                 }
             )
         if self.options["hessian"] == "limited-memory":
@@ -1088,6 +1102,19 @@ class LapTimeProblem:
             box[name] = (lo, hi)
         return self._run(design or {}, free, box, warm_start)
 
+    def _warm_cap(self) -> int:
+        """Iteration cap of a warm start: half the median iteration count of this problem's
+        successful cold solves (rounded to 5, at least 10), ``warm_max_iter`` before the first
+        one. A warm start is only worth running while it can beat a cold one; one that is
+        still going at half a cold solve has met a change of regime (Norisring, 3 powertrain
+        variables: warm starts that converged took 3-34 iterations, the two that ran into a
+        40-iteration cap changed the lap by 0.2 s and 7 s for a 2-10% design change; cold
+        solves took 29-44)."""
+        if not self._cold_iterations:
+            return self.options["warm_max_iter"]
+        half = 0.5 * float(np.median(self._cold_iterations))
+        return int(min(self.options["warm_max_iter"], max(10, 5 * round(half / 5))))
+
     def _cold_start(self, layout, p, free, warm_start) -> np.ndarray:
         """A start without multipliers: the neighbour's trajectory interpolated onto this
         mesh, else the QSS guess."""
@@ -1115,27 +1142,36 @@ class LapTimeProblem:
             self.model.params(
                 {k: v for k, v in warm_start.design.items() if k in self.design_variables}
             )
-            if same_mesh
+            if warm_start is not None
             else p
         )
         spans = np.array([CATALOGUE[n].high - CATALOGUE[n].low for n in self.design_variables])
         distance = float(np.max(np.abs(p - old_p) / spans)) if len(spans) else 0.0
+        start = "qss"
         if same_mesh and distance <= self.WARM_FAR:
+            start = "warm"
             # same mesh and variables, a near neighbour: reuse the primal and dual solution;
             # the barrier restarts at warm_mu_init for a small change (<= 5% of a range: 4-5
             # iterations on Catalunya and Norisring for 2%), at 1e-4 for a larger one (from
             # 1e-8 such starts ran into the iteration cap on Norisring)
             mu0 = self.options["warm_mu_init"] if distance <= self.WARM_NEAR else 1e-4
-            solver, layout = self._solver_for(free, warm=mu0)
+            solver, layout = self._solver_for(free, warm=mu0, cap=self._warm_cap())
             w0 = raw["x"].copy()
             w0[len(w0) - len(free) :] = [p[self.design_variables.index(f)] for f in free]
             duals = dict(lam_x0=raw["lam_x"], lam_g0=raw["lam_g"])
-        else:
+        elif warm_start is not None and distance <= self.WARM_FAR:
+            # a near design on another mesh (or with other freed variables): its trajectory
+            start = "neighbour"
             w0 = self._cold_start(layout, p, free, warm_start)
+        else:
+            # a far neighbour's trajectory is a worse start than the QSS guess (Norisring, 3
+            # powertrain variables, far Sobol designs: 24-65 iterations from the neighbour,
+            # 29-44 from the QSS guess)
+            w0 = self._cold_start(layout, p, free, None)
         t0 = time.perf_counter()
         attempts = []
 
-        def attempt(run, mu_strategy, x0, duals):
+        def attempt(run, mu_strategy, x0, duals, start):
             ta = time.perf_counter()
             out = run(
                 x0=np.clip(x0, lbx, ubx),
@@ -1151,27 +1187,40 @@ class LapTimeProblem:
                 dict(
                     mu_strategy=mu_strategy,
                     warm=bool(duals),
+                    start=start,
+                    distance=round(distance, 4),
                     status=st.get("return_status", "unknown"),
                     iterations=int(st.get("iter_count", -1)),
                     seconds=round(time.perf_counter() - ta, 3),
                 )
             )
+            if not duals and st.get("success", False):
+                self._cold_iterations.append(int(st.get("iter_count", 0)))
             return out, st
 
-        sol, stats = attempt(solver, self.options["mu_strategy"], w0, duals)
+        sol, stats = attempt(solver, self.options["mu_strategy"], w0, duals, start)
         if not stats.get("success", False) and duals:
-            # a warm start that fails or needs more than warm_max_iter iterations (a typical
-            # one takes 4-12) is abandoned early: solve cold from the QSS guess instead
+            # a warm start that fails or runs past its cap (_warm_cap; a typical one takes
+            # 3-8 iterations) is abandoned early: solve cold from the QSS guess instead
             solver, layout = self._solver_for(free)
             sol, stats = attempt(
-                solver, self.options["mu_strategy"], self._cold_start(layout, p, free, None), {}
+                solver,
+                self.options["mu_strategy"],
+                self._cold_start(layout, p, free, None),
+                {},
+                "qss",
             )
         if not stats.get("success", False) and self.options["mu_strategy"] == "adaptive":
             # the adaptive barrier update is faster but not always robust (OCP_NOTES):
             # retry once, cold (neighbour's trajectory or QSS guess), with the monotone update
             retry, _ = self._solver_for(free, mu_strategy="monotone")
+            again = warm_start if start == "neighbour" else None
             sol, stats = attempt(
-                retry, "monotone", self._cold_start(layout, p, free, warm_start), {}
+                retry,
+                "monotone",
+                self._cold_start(layout, p, free, again),
+                {},
+                "neighbour" if again is not None else "qss",
             )
         elapsed = time.perf_counter() - t0
         status = stats.get("return_status", "unknown")

@@ -175,6 +175,31 @@ def test_paper_trends_unsprung_inertia_and_mass_centre(car):
     assert refined.success and refined.lap_time_s < base.lap_time_s - 1e-3
 
 
+def test_warm_start_policy_by_design_distance(skidpad_problem, skidpad_result):
+    """A neighbour within 5% of every catalogue range gives a primal-dual warm start; one
+    farther than 25% a cold start from the QSS guess. The chosen start and the distance are
+    in ``attempts``; both reach the cold solve's lap (1e-5 relative, as below); the warm cap
+    is half the median count of the problem's cold solves (rounded to 5, at least 10)."""
+    near = skidpad_problem.solve({"wheel_inertia": 0.52}, warm_start=skidpad_result)
+    assert near.success and near.attempts[0]["start"] == "warm"
+    assert near.attempts[0]["distance"] == pytest.approx(0.02 / 1.2, abs=1e-4)
+    far = skidpad_problem.solve({"cog_to_front_axle": 1.35}, warm_start=skidpad_result)
+    cold = skidpad_problem.solve({"cog_to_front_axle": 1.35})
+    assert far.success and cold.success
+    assert [a["start"] for a in far.attempts] == ["qss"]
+    assert far.attempts[0]["distance"] == pytest.approx(0.245 / 0.8, abs=1e-4)
+    assert far.lap_time_s == pytest.approx(cold.lap_time_s, rel=1e-5)
+    counts = skidpad_problem._cold_iterations
+    assert cold.iterations in counts
+    saved = list(counts)
+    try:
+        for seen, cap in (([30, 41, 50], 20), ([12], 10), ([200], 40), ([], 40)):
+            skidpad_problem._cold_iterations[:] = seen
+            assert skidpad_problem._warm_cap() == cap, seen
+    finally:
+        skidpad_problem._cold_iterations[:] = saved
+
+
 def test_warm_start_from_a_problem_with_other_design_variables(car, skidpad, skidpad_result):
     """A guess interpolated from another problem's result (here: one without design
     parameters, on another mesh) takes this problem's parameters for its accelerations; the
