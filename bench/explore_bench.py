@@ -1,12 +1,17 @@
 """Benchmark of the exploration loop: SurrogateSampler vs Optuna's GPSampler, TPE, random.
 
-Problems: Branin (2-D), Hartmann6 (6-D), Rosenbrock (10-D, [-2.048, 2.048]^10), each with and
+Problems: Branin (2-D), Hartmann6 (6-D), Rosenbrock (10-D, [-2.048, 2.048]^10), a rotated
+ill-conditioned quadratic in 8-D and 20-D (condition number 1e3, shifted optimum),
+Styblinski-Tang (6-D, multimodal), Ackley (10-D, multimodal), Branin with an infeasible region
+(outside a disc: ``explore.Infeasible``; Optuna's samplers get the constraint), each with and
 without gradients for the surrogate sampler, and the QSS lap time of the default circuit over
 an 8-variable powertrain and mass-centre box. Same budget and seeds for every sampler.
 
-Reported per problem and sampler (medians over seeds): evaluations to reach 1% and 0.1% of the
-function's range above the optimum (">N" when the median run did not), regret after 25, 50
-and 100 evaluations, and the sampler's median time per suggestion.
+Reported per problem and sampler: the median regret (best feasible value - optimum) after 40
+and 100 evaluations with percentile-bootstrap 95% intervals over seeds, evaluations to 1% of
+the function's range (">budget" when the median run did not get there), the median time per
+suggestion, and the surrogate sampler's verdict against GP, TPE and random: "better"/"worse"
+when the bootstrap interval of the difference of medians excludes 0, else "tie".
 
 Runs are cached as JSON under ``--out`` so the benchmark can be split across processes
 (``--problems``) and resumed; ``--report`` prints the table from the cache.
@@ -68,6 +73,53 @@ def rosenbrock(x):
     return f, g
 
 
+# 8-D rotated, ill-conditioned quadratic (condition number 1e3, a fixed random rotation) with
+# its optimum shifted off the box centre; the same construction in 20-D
+def _rotated_quadratic(d, seed):
+    r = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(r.standard_normal((d, d)))
+    lam = np.logspace(0, 3, d)
+    shift = r.uniform(-3.0, 3.0, d)
+
+    def f(x):
+        z = q @ (x - shift)
+        return float(np.sum(lam * z**2)), 2 * q.T @ (lam * z)
+
+    return f
+
+
+rotquad8 = _rotated_quadratic(8, 123)
+rotquad20 = _rotated_quadratic(20, 7)
+
+
+def styblinski_tang(x):
+    """Shifted to 0 at the optimum x_i = -2.903534 (Surjanovic & Bingham)."""
+    f = 0.5 * np.sum(x**4 - 16 * x**2 + 5 * x) + 39.16616570377142 * len(x)
+    return float(f), 0.5 * (4 * x**3 - 32 * x + 5)
+
+
+def ackley(x):
+    """Ackley (a = 20, b = 0.2, c = 2 pi) with its optimum moved to x_i = 1."""
+    z = x - 1.0
+    d = len(z)
+    r = np.sqrt(np.sum(z**2) / d)
+    c = np.sum(np.cos(2 * np.pi * z)) / d
+    f = -20 * np.exp(-0.2 * r) - np.exp(c) + 20 + np.e
+    dr = z / (d * max(r, 1e-12))
+    g = 4 * np.exp(-0.2 * r) * dr + np.exp(c) * 2 * np.pi * np.sin(2 * np.pi * z) / d
+    return float(f), g
+
+
+def branin_disc(x):
+    """Branin with an infeasible region: feasible only inside the disc
+    (x0 - 2.5)^2 + (x1 - 7.5)^2 <= 50 (Gardner et al., ICML 2014, "Bayesian optimization with
+    inequality constraints"); the disc keeps one of Branin's three minima."""
+    c = (x[0] - 2.5) ** 2 + (x[1] - 7.5) ** 2 - 50.0
+    if c > 0:
+        raise explore.Infeasible("outside the disc", value=1e3, violation=float(c))
+    return branin(x)
+
+
 QSS_BOX = {
     "cpsr_front": (1.5, 6.0), "base_speed_rpm_front": (3000.0, 12000.0),
     "gear_ratio_front": (4.0, 12.0), "cpsr_rear": (1.5, 6.0),
@@ -96,7 +148,13 @@ PROBLEMS = {
     "hartmann6": (hartmann6, {f"x{i}": (0.0, 1.0) for i in range(6)}, -3.32237),
     "rosenbrock10": (rosenbrock, {f"x{i}": (-2.048, 2.048) for i in range(10)}, 0.0),
     "qss8": (None, QSS_BOX, None),  # optimum: best value any run found
+    "rotquad8": (rotquad8, {f"x{i}": (-5.0, 5.0) for i in range(8)}, 0.0),
+    "rotquad20": (rotquad20, {f"x{i}": (-5.0, 5.0) for i in range(20)}, 0.0),
+    "styblinski6": (styblinski_tang, {f"x{i}": (-5.0, 5.0) for i in range(6)}, 0.0),
+    "ackley10": (ackley, {f"x{i}": (-5.0, 5.0) for i in range(10)}, 0.0),
+    "branin-disc": (branin_disc, {"x0": (-5.0, 10.0), "x1": (0.0, 15.0)}, None),
 }
+CONSTRAINED = {"branin-disc"}
 
 
 def function(name):
@@ -108,7 +166,7 @@ def value_range(name, fn, box, n=2000) -> float:
     rng = np.random.default_rng(0)
     lo, hi = np.array([b[0] for b in box.values()]), np.array([b[1] for b in box.values()])
     vals = [fn(lo + rng.random(len(box)) * (hi - lo))[0] for _ in range(n)]
-    return float(np.max(vals) - np.min(vals))
+    return float(np.nanmax(vals) - np.nanmin(vals))
 
 
 # -- one run ------------------------------------------------------------------------------
@@ -124,7 +182,10 @@ def run(name, sampler, grads, seed, budget):
         return float(f)
 
     dists = explore.as_distributions(box)
-    smp = explore.make_sampler(sampler, dists, seed)
+    # Optuna's constrained samplers get the constraint, as a user of them would give it
+    options = {"constraints_func": explore.constraints_of} if (
+        name in CONSTRAINED and sampler in ("gp", "tpe")) else {}
+    smp = explore.make_sampler(sampler, dists, seed, **options)
     study = optuna.create_study(sampler=smp)
     values, ask_s = [], []
     for _ in range(budget):
@@ -132,7 +193,9 @@ def run(name, sampler, grads, seed, budget):
         trial = study.ask(dists)
         ask_s.append(time.perf_counter() - t)
         explore.evaluate_trial(study, trial, objective)
-        values.append(study.trials[-1].value)
+        last = study.trials[-1]
+        # an infeasible design counts as no progress (its penalty is not a result)
+        values.append(last.value if explore.is_feasible(last) else math.inf)
     props = [t.system_attrs.get("chicane:proposal") for t in study.trials]
     return {"values": values, "ask_s": ask_s, "fallbacks": props.count("gp-fallback")}
 
@@ -171,9 +234,31 @@ def _evals_to(best, target):
     return int(hit[0]) + 1 if len(hit) else math.inf
 
 
+def _bootstrap_median(x, n=2000, seed=0):
+    """Median of ``x`` and its percentile-bootstrap 95% interval (seeds resampled)."""
+    x = np.asarray(x, float)
+    r = np.random.default_rng(seed)
+    meds = np.median(x[r.integers(0, len(x), (n, len(x)))], axis=1)
+    return float(np.median(x)), float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
+
+
+def _verdict(ours, theirs, n=2000, seed=0):
+    """'better' / 'worse' when the bootstrap 95% interval of median(ours) - median(theirs)
+    excludes 0, else 'tie' (lower is better)."""
+    a, b = np.asarray(ours, float), np.asarray(theirs, float)
+    r = np.random.default_rng(seed)
+    d = (np.median(a[r.integers(0, len(a), (n, len(a)))], axis=1)
+         - np.median(b[r.integers(0, len(b), (n, len(b)))], axis=1))
+    lo, hi = np.percentile(d, [2.5, 97.5])
+    return "better" if hi < 0 else "worse" if lo > 0 else "tie"
+
+
 def report(args):
+    """Per problem and sampler: median regret (best feasible value - optimum) after 40 and
+    100 evaluations with bootstrap 95% intervals over seeds, evaluations to 1% of the range,
+    time per suggestion, and the surrogate sampler's verdict against each other sampler."""
     out = Path(args.out)
-    rows = []
+    rows, verdicts = [], []
     for name in PROBLEMS:
         runs = {}
         for path in sorted(out.glob(f"{name}__*.json")):
@@ -186,24 +271,40 @@ def report(args):
             opt = min(min(r["values"]) for rs in runs.values() for r in rs)
         rng_path = out / f"{name}.range"
         if not rng_path.exists():
-            rng_path.write_text(str(value_range(name, function(name), box)))
+            fn = function(name)
+
+            def safe(x, fn=fn):
+                try:
+                    return fn(x)
+                except explore.Infeasible:
+                    return (math.nan, None)
+
+            rng_path.write_text(str(value_range(name, safe, box)))
         span = float(rng_path.read_text())
+        at = {}
         for cfg, rs in runs.items():
             bests = [np.minimum.accumulate(r["values"]) - opt for r in rs]
             e1 = statistics.median(_evals_to(b, 0.01 * span) for b in bests)
-            e01 = statistics.median(_evals_to(b, 0.001 * span) for b in bests)
-            reg = {k: statistics.median(float(b[min(k, len(b)) - 1]) for b in bests)
-                   for k in (25, 50, 100)}
+            at[cfg] = {k: [float(b[min(k, len(b)) - 1]) for b in bests] for k in (40, 100)}
             ask = statistics.median(statistics.median(r["ask_s"][10:] or r["ask_s"]) for r in rs)
-            fb = sum(r.get("fallbacks", 0) for r in rs)
-            rows.append((name, cfg, len(rs), e1, e01, reg, ask, fb))
+            rows.append((name, cfg, len(rs), e1, {k: _bootstrap_median(v) for k, v in
+                                                  at[cfg].items()}, ask))
+        for ours in [c for c in at if c.startswith("surrogate")]:
+            for other in ("gp", "tpe", "random"):
+                if other in at:
+                    verdicts.append((name, ours, other, *(
+                        _verdict(at[ours][k], at[other][k]) for k in (40, 100))))
     fmt = lambda e: ">budget" if math.isinf(e) else f"{e:g}"  # noqa: E731
-    print("| problem | sampler | seeds | evals to 1% | evals to 0.1% | regret@25 | regret@50 "
-          "| regret@100 | s/suggestion | GP fallbacks |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, cfg, n, e1, e01, reg, ask, fb in rows:
-        print(f"| {name} | {cfg} | {n} | {fmt(e1)} | {fmt(e01)} | {reg[25]:.3g} | {reg[50]:.3g} "
-              f"| {reg[100]:.3g} | {ask:.3f} | {fb} |")
+    ci = lambda m: f"{m[0]:.3g} [{m[1]:.3g}, {m[2]:.3g}]"  # noqa: E731
+    print("| problem | sampler | seeds | regret@40 [95% CI] | regret@100 [95% CI] "
+          "| evals to 1% | s/suggestion |")
+    print("|---|---|---|---|---|---|---|")
+    for name, cfg, n, e1, reg, ask in rows:
+        print(f"| {name} | {cfg} | {n} | {ci(reg[40])} | {ci(reg[100])} | {fmt(e1)} "
+              f"| {ask:.3f} |")
+    print("\n| problem | sampler | against | @40 | @100 |\n|---|---|---|---|---|")
+    for v in verdicts:
+        print("| " + " | ".join(v) + " |")
 
 
 def suggest_time(args):
