@@ -1159,7 +1159,11 @@ class LapTimeProblem:
             w0 = raw["x"].copy()
             w0[len(w0) - len(free) :] = [p[self.design_variables.index(f)] for f in free]
             duals = dict(lam_x0=raw["lam_x"], lam_g0=raw["lam_g"])
-        elif warm_start is not None and distance <= self.WARM_FAR:
+        elif (
+            warm_start is not None
+            and distance <= self.WARM_FAR
+            and warm_start.track == self.track.name
+        ):
             # a near design on another mesh (or with other freed variables): its trajectory
             start = "neighbour"
             w0 = self._cold_start(layout, p, free, warm_start)
