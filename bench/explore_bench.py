@@ -246,6 +246,8 @@ def _verdict(ours, theirs, n=2000, seed=0):
     """'better' / 'worse' when the bootstrap 95% interval of median(ours) - median(theirs)
     excludes 0, else 'tie' (lower is better)."""
     a, b = np.asarray(ours, float), np.asarray(theirs, float)
+    if np.isnan(a).any() or np.isnan(b).any():
+        return "-"
     r = np.random.default_rng(seed)
     d = (np.median(a[r.integers(0, len(a), (n, len(a)))], axis=1)
          - np.median(b[r.integers(0, len(b), (n, len(b)))], axis=1))
@@ -285,7 +287,9 @@ def report(args):
         for cfg, rs in runs.items():
             bests = [np.minimum.accumulate(r["values"]) - opt for r in rs]
             e1 = statistics.median(_evals_to(b, 0.01 * span) for b in bests)
-            at[cfg] = {k: [float(b[min(k, len(b)) - 1]) for b in bests] for k in (40, 100)}
+            # a run shorter than k evaluations has no figure at k (nan), not its last one
+            at[cfg] = {k: [float(b[k - 1]) if len(b) >= k else math.nan for b in bests]
+                       for k in (40, 100)}
             ask = statistics.median(statistics.median(r["ask_s"][10:] or r["ask_s"]) for r in rs)
             rows.append((name, cfg, len(rs), e1, {k: _bootstrap_median(v) for k, v in
                                                   at[cfg].items()}, ask))
