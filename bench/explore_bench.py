@@ -170,6 +170,9 @@ def value_range(name, fn, box, n=2000) -> float:
 
 
 # -- one run ------------------------------------------------------------------------------
+SURROGATE_OPTIONS: dict = {}  # --surrogate-options, for the surrogate sampler only
+
+
 def run(name, sampler, grads, seed, budget):
     fn = function(name)
     _, box, _ = PROBLEMS[name]
@@ -185,6 +188,8 @@ def run(name, sampler, grads, seed, budget):
     # Optuna's constrained samplers get the constraint, as a user of them would give it
     options = {"constraints_func": explore.constraints_of} if (
         name in CONSTRAINED and sampler in ("gp", "tpe")) else {}
+    if sampler == "surrogate":
+        options.update(SURROGATE_OPTIONS)
     smp = explore.make_sampler(sampler, dists, seed, **options)
     study = optuna.create_study(sampler=smp)
     values, ask_s = [], []
@@ -214,7 +219,7 @@ def main_runs(args):
     for name in args.problems:
         for seed in range(args.seeds):
             for sampler, grads in CONFIGS:
-                if grads and name == "qss8":
+                if grads and (name == "qss8" or args.values_only):
                     continue
                 if args.samplers and sampler not in args.samplers:
                     continue
@@ -349,9 +354,15 @@ if __name__ == "__main__":
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--budget", type=int, default=100)
     ap.add_argument("--out", default="bench/results/explore")
+    ap.add_argument("--values-only", action="store_true",
+                    help="skip the surrogate sampler's runs with gradients")
     ap.add_argument("--report", action="store_true")
     ap.add_argument("--suggest-time", action="store_true")
+    ap.add_argument("--surrogate-options", type=json.loads, default={},
+                    help='settings of the surrogate sampler as JSON, e.g. \'{"warp": "log"}\' '
+                    '(use a separate --out per setting: the cache is keyed by sampler name)')
     a = ap.parse_args()
+    SURROGATE_OPTIONS.update(a.surrogate_options)
     if a.report:
         report(a)
     elif a.suggest_time:

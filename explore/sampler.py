@@ -1,26 +1,32 @@
 """``SurrogateSampler``: an Optuna sampler that proposes designs from the deep ensemble.
 
-Each proposal: a scrambled Sobol start-up design for the first ``n_startup_trials`` trials;
-then retrain the ensemble (and the feasibility classifier) when new results exist, score a pool
-of candidates (fresh Sobol points and Gaussian perturbations of the best designs at three
-scales) with log expected improvement plus log probability of feasibility (or a lower
-confidence bound), polish the best few by gradient ascent on the differentiable acquisition,
-and propose the best. Pending RUNNING trials are accounted for by a local penalty (González et
-al., "Batch Bayesian optimization via local penalization", AISTATS 2016, in a simple isotropic
-form), so parallel workers do not propose the same design. Every proposal records how it was
-made (``chicane:proposal`` = ``sobol``, ``surrogate``, ``gp`` or ``gp-fallback``) and the predicted
-value in trial system attributes; when the ensemble ranks the latest real results badly (Kendall
-tau below ``tau_threshold`` over the last ``tau_window`` predicted results) the proposal is
-delegated to Optuna's ``GPSampler``. With ``model="auto"`` (the default) the regressor is chosen
-on held-out error between the deep ensemble and a GP; when the GP wins, the proposal is also
-Optuna's GP-EI (``chicane:proposal = "gp"``): on value-only problems with few points a GP is the
-better model, and Optuna's acquisition optimiser is better tuned than a second copy here
-(measured on Hartmann6: this module's own GP-EI stalled in the local minimum at regret 0.12
-where Optuna's reached 0.003 after 50 evaluations).
+Each proposal: a start-up design for the first ``n_startup_trials`` trials (uniform random by
+default, keyed by seed and trial number so that campaign workers share it; ``startup="sobol"`` for
+scrambled Sobol: measured with Optuna's GP-EI after either start, 10 seeds x 40 evaluations, median
+regret on a rotated 8-D quadratic 673 after a random start against 806 after Sobol and 941 after
+Latin hypercube, on the 20-D one 3391 against 5213 and 4899; space-filling designs are known to be
+poor for estimating covariance parameters, Zhu & Stein, "Spatial sampling design for prediction
+with estimated parameters", JABES 2006); then retrain the ensemble (and the feasibility classifier)
+when new results exist, score a pool of candidates (fresh Sobol points and Gaussian perturbations
+of the best designs at three scales) with log expected improvement plus log probability of
+feasibility (or a lower confidence bound), polish the best few by gradient ascent on the
+differentiable acquisition, and propose the best. Pending RUNNING trials are accounted for by a
+local penalty (González et al., "Batch Bayesian optimization via local penalization", AISTATS 2016,
+in a simple isotropic form), so parallel workers do not propose the same design. Every proposal
+records how it was made (``chicane:proposal`` = ``random``, ``sobol``, ``surrogate``, ``gp`` or
+``gp-fallback``) and the predicted value in trial system attributes; when the ensemble ranks the
+latest real results badly (Kendall tau below ``tau_threshold`` over the last ``tau_window``
+predicted results) the proposal is delegated to Optuna's ``GPSampler``. With ``model="auto"`` (the
+default) the regressor is chosen on held-out error between the deep ensemble and a GP; when the GP
+wins, the proposal is also Optuna's GP-EI (``chicane:proposal = "gp"``), run on a shadow in-memory
+study that holds the results on the sampler's output scale (see ``SurrogateSampler._warp``): on
+value-only problems with few points a GP is the better model, and Optuna's acquisition optimiser is
+better tuned than a second copy here (measured on Hartmann6: this module's own GP-EI stalled in the
+local minimum at regret 0.12 where Optuna's reached 0.003 after 50 evaluations).
 
 The sampler learns from all three outcomes: feasible COMPLETE trials train the regressor,
-infeasible COMPLETE trials (a positive constraint) and FAIL trials train the classifier. It
-never sees a penalty value.
+infeasible COMPLETE trials (a positive constraint) and FAIL trials train the classifier. It never
+sees a penalty value.
 """
 
 from __future__ import annotations
@@ -89,6 +95,25 @@ def _log_ei_torch(mu, sd, best):
     return torch.where(z < -6, far, near) + torch.log(sd)
 
 
+def _gp_log_density(U: np.ndarray, y: np.ndarray) -> float:
+    """Log marginal likelihood of ``y`` (not standardised) under a GP fitted to it: ARD
+    Matern-5/2 plus white noise on standardised values, with the standardisation's Jacobian
+    (-n log std), so that scales of y can be compared."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+    sd = float(np.std(y))
+    if not sd > 0:
+        return -np.inf
+    kernel = ConstantKernel(1.0, (1e-3, 1e3)) * Matern(
+        np.ones(U.shape[1]), (1e-2, 1e2), nu=2.5) + WhiteKernel(1e-6, (1e-9, 1e-1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gp = GaussianProcessRegressor(kernel, normalize_y=False, n_restarts_optimizer=1,
+                                      random_state=0).fit(U, (y - y.mean()) / sd)
+    return float(gp.log_marginal_likelihood_value_) - len(y) * math.log(sd)
+
+
 class SurrogateSampler(BaseSampler):
     """Surrogate-screened proposals; see the module docstring.
 
@@ -106,7 +131,13 @@ class SurrogateSampler(BaseSampler):
                  n_candidates: int = 2048, n_local: int = 1536, tau_threshold: float = 0.0,
                  tau_window: int = 10, full_retrain_every: int = 10,
                  model: str = "auto", model_options: Mapping | None = None,
-                 stall_window: int = 8):
+                 stall_window: int = 8, startup: str = "random", warp: str = "auto"):
+        if warp not in ("auto", "log", "none"):
+            raise ValueError(f"warp must be 'auto', 'log' or 'none', but got {warp!r}")
+        self.warp = warp
+        if startup not in ("random", "sobol"):
+            raise ValueError(f"startup must be 'random' or 'sobol', but got {startup!r}")
+        self.startup = startup
         if model not in ("auto", "ensemble", "gp", "gek"):
             raise ValueError(
                 f"model must be 'auto', 'ensemble', 'gp' or 'gek', but got {model!r}")
@@ -130,7 +161,8 @@ class SurrogateSampler(BaseSampler):
         self.full_retrain_every = int(full_retrain_every)
         self.model_options = {"hidden": 32, "max_iter": 800, **(model_options or {})}
         self._independent = RandomSampler(seed=seed)
-        self._fallback = GPSampler(seed=seed, warn_independent_sampling=False)
+        self._fallback = self._gp_sampler(seed)
+        self._fallback_log = self._gp_sampler(seed, deterministic=True)
         self._intersection = IntersectionSearchSpace(include_pruned=True)
         self._cache: dict = {}
         self._warp_params = None
@@ -140,7 +172,21 @@ class SurrogateSampler(BaseSampler):
         start-up design keeps the constructor's seed: it is indexed by trial number)."""
         self._rng = np.random.default_rng(seed)
         self._independent = RandomSampler(seed=seed)
-        self._fallback = GPSampler(seed=seed, warn_independent_sampling=False)
+        self._fallback = self._gp_sampler(seed)
+        self._fallback_log = self._gp_sampler(seed, deterministic=True)
+
+    @staticmethod
+    def _gp_sampler(seed, deterministic=False):
+        """Optuna's GPSampler for the GP-EI proposals: one for each output scale (each keeps
+        its fitted kernel as the start of the next fit, which must stay on one scale). On the
+        log scale the GP is noise-free (``deterministic_objective``): measured, Styblinski-Tang
+        6-D after 40 evaluations, best 3.4 / 46.6 / 20.6 (seeds 0-2) against 41 / 55 / 61
+        with the fitted noise, which on the log scale smooths away the differences between
+        the best designs that EI must resolve; on the raw scale the fitted noise is better
+        (rotated 8-D quadratic, 10 seeds: median regret 718 against 1021).
+        ``n_startup_trials=1``: this sampler decides when the GP takes over."""
+        return GPSampler(seed=seed, n_startup_trials=1, warn_independent_sampling=False,
+                         deterministic_objective=deterministic)
 
     # -- search space --------------------------------------------------------------------------
     def infer_relative_search_space(self, study, trial) -> dict[str, BaseDistribution]:
@@ -151,6 +197,15 @@ class SurrogateSampler(BaseSampler):
         return self._independent.sample_independent(study, trial, param_name, param_distribution)
 
     # -- proposals -----------------------------------------------------------------------------
+    def _start_point(self, index: int, dim: int) -> np.ndarray:
+        """Start-up design point ``index``: uniform random (``startup="random"``, drawn from a
+        stream keyed by the seed and the trial number, so every worker of a campaign agrees on
+        it) or the scrambled Sobol sequence (``startup="sobol"``)."""
+        if self.startup == "sobol":
+            return self._sobol(index, dim)
+        seed = 0 if self._seed is None else int(self._seed)
+        return np.random.default_rng([seed, index, dim]).random(dim)
+
     def _sobol(self, index: int, dim: int) -> np.ndarray:
         key = ("sobol", dim)
         pts = self._cache.get(key)
@@ -183,14 +238,14 @@ class SurrogateSampler(BaseSampler):
             return {}
         box = numeric_box(search_space)
         if trial.number < self.n_startup_trials:
-            self._record(study, trial, "sobol")
-            return self._to_params(self._sobol(trial.number, box.dim), box, search_space)
+            self._record(study, trial, self.startup)
+            return self._to_params(self._start_point(trial.number, box.dim), box, search_space)
         finished = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL))
         table = self._warp(self._table(finished, box), box)
         n_feasible = int(table["feasible"].sum()) if len(table) else 0
         if n_feasible < 3:  # nothing to learn a regression from yet
-            self._record(study, trial, "sobol")
-            return self._to_params(self._sobol(trial.number, box.dim), box, search_space)
+            self._record(study, trial, self.startup)
+            return self._to_params(self._start_point(trial.number, box.dim), box, search_space)
         model, clf = self._models(box, table)
         if model.kind == "gaussian-process" and self.model == "auto":
             # The GP won on held-out error: let Optuna's tuned GP-EI (log EI, multi-start
@@ -213,13 +268,16 @@ class SurrogateSampler(BaseSampler):
         return self._to_params(u, box, search_space)
 
     def _gp_proposal(self, study, trial, box, model, how: str) -> dict | None:
-        """Optuna's GPSampler proposes; the surrogate still predicts that design, so that its
-        ranking of the coming results is measured (and the sampler returns to its own
-        proposals once it ranks well again)."""
+        """Optuna's GPSampler proposes, on a shadow in-memory study that holds this study's
+        results with the sampler's output warping applied (see :meth:`_warp`); the surrogate
+        still predicts that design, so that its ranking of the coming results is measured (and
+        the sampler returns to its own proposals once it ranks well again)."""
+        shadow, shadow_trial = self._shadow_study(study, trial, box)
+        gp = self._fallback if self._warp_params is None else self._fallback_log
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            fb_space = self._fallback.infer_relative_search_space(study, trial)
-            params = self._fallback.sample_relative(study, trial, fb_space)
+            fb_space = gp.infer_relative_search_space(shadow, shadow_trial)
+            params = gp.sample_relative(shadow, shadow_trial, fb_space)
         if not params or not all(n in params for n in box.names):
             return None
         x = np.array([[params[n] for n in box.names]], dtype=float)
@@ -228,14 +286,78 @@ class SurrogateSampler(BaseSampler):
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         return params
 
+    def _shadow_study(self, study, trial, box):
+        """A throwaway in-memory study for Optuna's GP: feasible results on the scale
+        :meth:`_warp` chose (z = log(y - min + delta), or y itself); infeasible results and
+        failures as infeasible trials (a positive ``violation``; a FAIL counts as violation
+        1) valued at the largest feasible z, so that Optuna's constrained GP-EI learns where
+        designs fail without a penalty value entering its objective model; pending trials as
+        RUNNING (for its batch acquisition). Constraints are only given when some result is
+        infeasible (otherwise GPSampler would fit a constraint model to zeros)."""
+        import optuna
+
+        trials = study.get_trials(deepcopy=False, states=(
+            TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING))
+        names = box.names
+        rows = []
+        for t in trials:
+            if t.number == trial.number or not all(n in t.params for n in names):
+                continue
+            if t.state == TrialState.RUNNING:
+                rows.append((t, "running", None, None))
+            elif is_feasible(t) and math.isfinite(t.value):
+                rows.append((t, "feasible", float(t.value), 0.0))
+            elif t.state == TrialState.COMPLETE:
+                rows.append((t, "infeasible", None, max(constraints_of(t)[0], 1e-9)))
+            else:
+                rows.append((t, "infeasible", None, 1.0))
+        y = np.array([v for _, k, v, _ in rows if k == "feasible"])
+        if self._warp_params is None:
+            scale = float  # the identity: the values Optuna's GPSampler would see itself
+        else:
+            lo, delta = self._warp_params
+
+            def scale(v):
+                return math.log(max(v - lo + delta, 1e-300))
+        z_worst = scale(float(y.max())) if len(y) else 0.0
+        constrained = any(k == "infeasible" for _, k, _, _ in rows)
+        shadow = optuna.create_study(storage=optuna.storages.InMemoryStorage(),
+                                     sampler=optuna.samplers.RandomSampler(seed=0))
+        for t, kind, v, c in rows:
+            params = {n: t.params[n] for n in names}
+            dists = {n: t.distributions[n] for n in names}
+            if kind == "running":
+                frozen = optuna.trial.create_trial(state=TrialState.RUNNING, params=params,
+                                                   distributions=dists)
+            else:
+                z = scale(v) if kind == "feasible" else z_worst
+                frozen = optuna.trial.create_trial(
+                    params=params, distributions=dists, value=z,
+                    constraints={"violation": c} if constrained else None)
+            shadow.add_trial(frozen)
+        shadow.add_trial(optuna.trial.create_trial(state=TrialState.RUNNING))
+        return shadow, shadow.trials[-1]
+
     # -- learning ------------------------------------------------------------------------------
     def _warp(self, table: pd.DataFrame, box: DesignBox) -> pd.DataFrame:
         """Models learn z = log(y - min(y) + delta), delta = 10% of (median - min), and its
-        gradient dz = dy / (y - min + delta): a monotone output warping (the ranking, and so
-        the acquisition's choice, is that of y) that tames the far-off results a design box
-        always holds (a lap twice as long as the best one), which otherwise dominate the
-        fitted length scales. Measured on a 4-variable lap-time campaign: one 30 s lap among
-        15 s laps drove the unwarped model to propose box corners."""
+        gradient dz = dy / (y - min + delta), when the warping is chosen (below); else y.
+
+        The warping is monotone (the ranking, and so the acquisition's choice, is that of y)
+        and tames the far-off results a design box always holds (a lap twice as long as the
+        best one), which otherwise dominate the fitted length scales. Measured on a
+        4-variable lap-time campaign: one 30 s lap among 15 s laps drove the unwarped model
+        to propose box corners. With gradients it is always applied.
+
+        With values only (``warp="auto"``) it is chosen by the marginal likelihood of the
+        observed y under a GP on each scale (ARD Matern-5/2 on standardised values, the
+        log-likelihood of the warped model including its Jacobian sum log dz/dy), re-decided
+        every ``full_retrain_every`` results. It matters, both ways (Optuna 5.1 GP-EI, 10
+        seeds, 40 evaluations, median regret, identity -> log): rotated 8-D quadratic
+        718 -> 415, Styblinski-Tang 6-D 67 -> 31, but Hartmann-6 0.02 -> 0.33 (the
+        warping's greed keeps it in a local basin). The likelihood picks the log scale on
+        the quadratic (8 of 10 random 15- and 30-point designs) and never on Hartmann-6
+        (0 of 10). ``warp="log"`` or ``"none"`` fix the choice."""
         self._warp_params = None
         feas = table["feasible"].to_numpy(bool) if len(table) else np.zeros(0, bool)
         if feas.sum() < 3:
@@ -244,6 +366,10 @@ class SurrogateSampler(BaseSampler):
         lo = float(y.min())
         delta = 0.1 * (float(np.median(y)) - lo)
         if not delta > 0:
+            return table
+        grads = all(gradient_column(TARGET, n) in table.columns for n in box.names) and bool(
+            table.loc[feas, [gradient_column(TARGET, n) for n in box.names]].notna().all().all())
+        if not self._use_log_warp(table.loc[feas, list(box.names)], y, lo, delta, box, grads):
             return table
         out = table.copy()
         shifted = y - lo + delta
@@ -254,6 +380,25 @@ class SurrogateSampler(BaseSampler):
                 out.loc[feas, col] = out.loc[feas, col].to_numpy() / shifted
         self._warp_params = (lo, delta)
         return out
+
+    def _use_log_warp(self, X, y, lo, delta, box, grads) -> bool:
+        if self.warp != "auto":
+            return self.warp == "log"
+        if grads:
+            return True
+        cached = self._cache.get("warp")
+        if cached is not None and cached[0] == box and len(y) < cached[1] + self.full_retrain_every:
+            return cached[2]
+        U, n = box.to_unit(X.to_numpy(float)), len(y)
+        if len(y) > 200:  # the choice needs the shape, not every point
+            keep = np.random.default_rng(len(y)).choice(len(y), 200, replace=False)
+            U, y = U[keep], y[keep]
+        shifted = y - lo + delta
+        use = _gp_log_density(U, np.log(shifted)) - float(np.log(shifted).sum()) > \
+            _gp_log_density(U, y)
+        self._cache["warp"] = (box, n, bool(use))
+        self.last_warp = "log" if use else "none"
+        return bool(use)
 
     def _unwarp(self, z: float) -> float:
         if self._warp_params is None:

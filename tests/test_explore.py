@@ -92,13 +92,34 @@ def test_non_finite_value_is_a_failure_not_a_value():
 
 
 def test_sobol_start_up_design_is_the_scrambled_sobol_sequence():
-    study = explore.minimize(lambda p: quad(p)[0], SPACE, 8, seed=3, sampler="surrogate")
     dists = explore.as_distributions(SPACE)
+    smp = explore.SurrogateSampler(dists, seed=3, startup="sobol")
+    study = explore.minimize(lambda p: quad(p)[0], SPACE, 8, seed=3, sampler=smp)
     box = explore.numeric_box(dists)
     U = box.to_unit(np.array([[t.params[n] for n in box.names] for t in study.trials]))
     ref = qmc.Sobol(d=3, scramble=True, seed=3).random_base2(5)[:8]
     np.testing.assert_allclose(U, ref, atol=1e-12)
     assert {t.system_attrs["chicane:proposal"] for t in study.trials} == {"sobol"}
+
+
+def test_random_start_up_design_is_shared_by_workers_and_keyed_by_trial_number():
+    """The default random start-up: two samplers with the campaign seed but different worker
+    streams (``reseed_rng``, as campaign workers do) propose the same point for the same trial
+    number, and the points of different trials differ, so parallel workers neither repeat
+    each other's start-up designs nor skip any."""
+    dists = explore.as_distributions(SPACE)
+    box = explore.numeric_box(dists)
+    designs = []
+    for worker in (11, 12):
+        smp = explore.SurrogateSampler(dists, seed=5)
+        smp.reseed_rng(worker)
+        study = explore.minimize(lambda p: quad(p)[0], SPACE, 6, seed=5, sampler=smp)
+        designs.append(box.to_unit(np.array([[t.params[n] for n in box.names]
+                                             for t in study.trials])))
+        assert {t.system_attrs["chicane:proposal"] for t in study.trials} == {"random"}
+    np.testing.assert_array_equal(designs[0], designs[1])
+    d2 = ((designs[0][:, None] - designs[0][None]) ** 2).sum(-1) + np.eye(6)
+    assert d2.min() > 1e-6
 
 
 def test_surrogate_sampler_converges_on_a_quadratic_with_gradients():
