@@ -128,8 +128,8 @@ def make_campaign_sampler(spec):
     Workers of one campaign must not draw the same random numbers (a resumed or second worker
     seeded like the first would propose the first worker's designs again), so the random
     streams are seeded from the spec's seed and this process's id. The surrogate sampler's
-    Sobol start-up design stays the spec seed's: it is indexed by trial number, one sequence
-    shared by every worker.
+    start-up design stays the spec seed's: it is keyed by trial number, one design shared by
+    every worker.
     """
     from explore import make_sampler
 
