@@ -123,7 +123,9 @@ class SurrogateSampler(BaseSampler):
     ``n_candidates`` (Sobol pool), ``n_local`` (perturbations of the best designs),
     ``tau_threshold``/``tau_window`` (fallback rule), ``full_retrain_every`` (between full
     retrains new results only continue the training of the current weights), ``model_options``
-    (settings of :class:`surrogates.DeepEnsemble`).
+    (settings of :class:`surrogates.DeepEnsemble`), ``startup`` (``"random"`` or ``"sobol"``
+    start-up design), ``warp`` (output scale of the models: ``"auto"``, ``"log"``, ``"none"``;
+    see :meth:`_warp`).
     """
 
     def __init__(self, space: Mapping | None = None, *, seed: int | None = None,
@@ -150,6 +152,9 @@ class SurrogateSampler(BaseSampler):
             raise ValueError(f"n_startup_trials must be >= 2, but got {n_startup_trials}")
         self._space = None if space is None else as_distributions(space)
         self._seed = seed
+        # the start-up stream: the seed, or (unseeded) fresh entropy for this sampler
+        self._start_entropy = int(seed) if seed is not None else int(
+            np.random.SeedSequence().entropy)
         self._rng = np.random.default_rng(seed)
         self.n_startup_trials = int(n_startup_trials)
         self.acquisition = acquisition
@@ -185,8 +190,12 @@ class SurrogateSampler(BaseSampler):
         the best designs that EI must resolve; on the raw scale the fitted noise is better
         (rotated 8-D quadratic, 10 seeds: median regret 718 against 1021).
         ``n_startup_trials=1``: this sampler decides when the GP takes over."""
-        return GPSampler(seed=seed, n_startup_trials=1, warn_independent_sampling=False,
-                         deterministic_objective=deterministic)
+        from optuna.exceptions import ExperimentalWarning
+
+        with warnings.catch_warnings():  # deterministic_objective is marked experimental
+            warnings.simplefilter("ignore", ExperimentalWarning)
+            return GPSampler(seed=seed, n_startup_trials=1, warn_independent_sampling=False,
+                             deterministic_objective=deterministic)
 
     # -- search space --------------------------------------------------------------------------
     def infer_relative_search_space(self, study, trial) -> dict[str, BaseDistribution]:
@@ -203,8 +212,7 @@ class SurrogateSampler(BaseSampler):
         it) or the scrambled Sobol sequence (``startup="sobol"``)."""
         if self.startup == "sobol":
             return self._sobol(index, dim)
-        seed = 0 if self._seed is None else int(self._seed)
-        return np.random.default_rng([seed, index, dim]).random(dim)
+        return np.random.default_rng([self._start_entropy, index, dim]).random(dim)
 
     def _sobol(self, index: int, dim: int) -> np.ndarray:
         key = ("sobol", dim)
