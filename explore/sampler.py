@@ -362,7 +362,7 @@ class SurrogateSampler(BaseSampler):
         log-likelihood of the warped model including its Jacobian sum log dz/dy), re-decided
         every ``full_retrain_every`` results. It matters, both ways (Optuna 5.1 GP-EI, 10
         seeds, 40 evaluations, median regret, identity -> log): rotated 8-D quadratic
-        718 -> 415, Styblinski-Tang 6-D 67 -> 31, but Hartmann-6 0.02 -> 0.33 (the
+        718 -> 415, Styblinski-Tang 6-D 67 -> 31, but Hartmann-6 0.02 -> 0.42 (the
         warping's greed keeps it in a local basin). The likelihood picks the log scale on
         the quadratic (8 of 10 random 15- and 30-point designs) and never on Hartmann-6
         (0 of 10). ``warp="log"`` or ``"none"`` fix the choice."""
