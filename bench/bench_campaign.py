@@ -9,6 +9,14 @@ seeds). Goal (issue 6): the surrogate sampler needs at most half of GPSampler's.
 and each solve warm-started from the nearest stored solution, (b) rebuilding the problem and
 starting cold for every solve. Reported: median seconds per solve and solves per hour; goal 3x.
 
+``--part fidelities``: the 8-variable case of the paper's eq. 68 (front and rear motor pairs, rear
+power, l_f) on a real circuit (``--track``, default Norisring, 20 m mesh), one campaign per seed
+with the full fidelity only and with ``fidelities = ["qss", "full"]``, one worker each, the same
+budget. Reported (``--part report``): full solves to the best lap any run found + 0.01 s, and the
+QSS evaluations with their cost in median full solves. Goal (issue 13): the multi-fidelity
+campaign reaches the same best with at most 60% of the full-fidelity campaign's full solves,
+counting the cheap ones at their measured cost.
+
 Results go to ``bench/results/campaign``; ``--part report`` prints the tables.
 """
 
@@ -36,6 +44,66 @@ DESIGN = {**POWERTRAIN, "cog_to_front_axle": [1.1, 1.9]}
 def _spec(name: str, budget: int, sampler: str, seed: int) -> str:
     return campaign_spec(name, solves=budget, design=DESIGN, sampler=sampler, seed=seed,
                          n_startup=8, refine_top=0, evaluator={"time_limit_s": 300})
+
+
+EQ68 = {"cpsr_front": [1.5, 6.0], "base_speed_rpm_front": [3000, 12000],
+        "gear_ratio_front": [4.0, 12.0], "cpsr_rear": [1.5, 6.0],
+        "base_speed_rpm_rear": [3000, 12000], "gear_ratio_rear": [4.0, 12.0],
+        "power_rear_kw": [40.0, 140.0], "cog_to_front_axle": [1.1, 1.9]}
+
+
+def run_fidelities(args) -> None:
+    from campaigns.campaign import run_campaign
+
+    out = OUT / f"fidelities-{args.track}"
+    out.mkdir(parents=True, exist_ok=True)
+    for seed in range(args.seeds):
+        for label, fid in (("full", ["full"]), ("qss", ["qss", "full"])):
+            name = f"{label}-{seed}"
+            if (out / name / "campaign.json").exists():
+                continue
+            spec = out / f"{name}.toml"
+            spec.write_text(campaign_spec(
+                name, solves=args.budget, design=EQ68, sampler="surrogate", seed=seed,
+                n_startup=10, refine_top=0, track=args.track, fidelities=fid,
+                evaluator={"time_limit_s": 600}))
+            t = time.time()
+            run_campaign(spec, root=out / name, workers=1, progress=False, refine=False)
+            print(f"{name}: {time.time() - t:.0f} s", flush=True)
+
+
+def report_fidelities() -> None:
+    import optuna
+
+    from campaigns.fidelity import fidelity_summary
+    from campaigns.folder import CampaignFolder
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    for out in sorted(OUT.glob("fidelities-*")):
+        runs = {}
+        for root in sorted(out.glob("*-*/campaign.json")):
+            folder = CampaignFolder.open(root.parent)
+            study = optuna.load_study(study_name=folder.spec.name, storage=folder.storage())
+            vals = [t.value if t.state.name == "COMPLETE" and all(
+                v <= 0 for v in t.constraints.values()) else math.inf
+                for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
+                if t.state.name in ("COMPLETE", "FAIL")]
+            runs[folder.spec.name] = (np.minimum.accumulate(vals), fidelity_summary(study))
+        if not runs:
+            continue
+        best = min(float(c.min()) for c, _ in runs.values())
+        print(f"\n{out.name}: best lap any run found {best:.4f} s")
+        print("| run | full solves to best + 0.01 s | best after all | QSS evaluations "
+              "| QSS cost [median full solves] | QSS vs full: R2, Kendall tau |")
+        print("|---|---|---|---|---|---|")
+        for name, (c, fid) in runs.items():
+            hit = np.nonzero(c <= best + 0.01)[0]
+            n = str(int(hit[0]) + 1) if len(hit) else f">{len(c)}"
+            ch = (fid or {}).get("cheap", {})
+            pr = (fid or {}).get("prediction") or {}
+            print(f"| {name} | {n} | {float(c[-1]):.4f} | {ch.get('evaluations', '')} | "
+                  f"{ch.get('full_solve_equivalents', '')} | {pr.get('r2', '')}, "
+                  f"{pr.get('kendall_tau', '')} |")
 
 
 def run_samplers(args) -> None:
@@ -158,11 +226,18 @@ def throughput(args) -> None:
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--part", choices=["samplers", "throughput", "report"], default="report")
+    ap.add_argument("--part", choices=["samplers", "throughput", "fidelities", "report"],
+                    default="report")
+    ap.add_argument("--track", default="norisring", help="circuit of the fidelities part")
     ap.add_argument("--samplers", nargs="+", default=["surrogate", "gp", "tpe"])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--budget", type=int, default=25)
     ap.add_argument("--n", type=int, default=8, help="designs for the throughput part")
     ap.add_argument("--replay", help="throughput on the designs of this campaign (e.g. gp-0)")
     a = ap.parse_args()
-    {"samplers": run_samplers, "throughput": throughput, "report": report}[a.part](a)
+    if a.part == "report":
+        report(a)
+        report_fidelities()
+    else:
+        {"samplers": run_samplers, "throughput": throughput,
+         "fidelities": run_fidelities}[a.part](a)

@@ -147,7 +147,9 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
         ("track", spec.track_ref),
         ("evaluator", f"{spec.scheme}, {spec.spacing:g} m mesh, tol {spec.tol:g}, "
                       f"limit {spec.time_limit_s:g} s per solve"),
-        ("sampler", f"{spec.sampler} (seed {spec.seed}, {spec.n_startup} start-up)"),
+        ("sampler", f"{spec.sampler} (seed {spec.seed}, {spec.n_startup} start-up"
+                    + (f", fidelities {' -> '.join(spec.fidelities)})" if spec.cheap_fidelity
+                       else ")")),
         ("solves", f"{int((frame['outcome'] != 'running').sum())} trials, "
                    f"{int(frame['feasible'].sum())} feasible"),
         ("package", f"chicane {_version()}, commit {_commit()}"),
@@ -187,6 +189,29 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     fig.savefig(out / "convergence.png", dpi=100)
     plt.close(fig)
     parts += ["<h2>Convergence</h2>", '<img src="convergence.png">']
+
+    # -- fidelities
+    from .fidelity import fidelity_summary
+
+    fid = fidelity_summary(study)
+    if fid is not None:
+        (out / "fidelities.json").write_text(json.dumps(fid, indent=2))
+        c, f = fid["cheap"], fid["full"]
+        rows = [(c["fidelity"], c["evaluations"], c["seconds"], c.get("full_solve_equivalents",
+                                                                      "")),
+                ("full", f["solves"], f["seconds"], f["solves"])]
+        parts += ["<h2>Fidelities</h2>", _table(pd.DataFrame(rows, columns=[
+            "fidelity", "solves", "seconds", "cost in full solves (median)"])),
+                  f"<p>{c['screened_proposals']} proposals were screened out by their cheap "
+                  "value (outside the cheap model's 3-sigma band) before a full solve.</p>"]
+        p = fid.get("prediction")
+        if p:
+            r2 = "n/a" if p["r2"] is None else f"{p['r2']:.4f}"
+            tau = "n/a" if p["kendall_tau"] is None else f"{p['kendall_tau']:.3f}"
+            parts.append(f"<p>How well the {html.escape(c['fidelity'])} lap predicted the full "
+                         f"one over {p['n']} solved designs: full = {p['a']:.4g} + {p['b']:.4g} "
+                         f"x {html.escape(c['fidelity'])}, R<sup>2</sup> {r2}, RMSE "
+                         f"{p['rmse_s']:.4g} s, Kendall tau {tau}.</p>")
 
     # -- surrogate
     cv_path = folder.root / "surrogates" / "cv.json"

@@ -40,6 +40,9 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
     seed = 0
     n_startup = 10
+    fidelities = ["full"]              # ["qss", "full"]: the QSS lap (~0.1 s) screens designs
+                                       # (the prior mean of the surrogate; explore.fidelity);
+                                       # ["coarse", "full"]: a 2x coarser 14-DOF mesh does
 
     [surrogate]
     n_members = 5
@@ -84,12 +87,13 @@ _SECTIONS = {
     "budget": {"solves", "hours"},
     "evaluator": {"spacing", "scheme", "tol", "time_limit_s", "coarse_to_fine", "max_iter",
                   "lease_s", "warm_start", "reaction_torque", "brakes", "control_rate_weight"},
-    "sampler": {"name", "seed", "n_startup", "grid_mode"},
+    "sampler": {"name", "seed", "n_startup", "grid_mode", "fidelities"},
     "surrogate": {"n_members", "hidden", "n_layers", "weight_decay"},
     "refine": {"top"},
     "storage": {"url", "outage_s"},
 }
 SAMPLERS = ("surrogate", "gp", "tpe", "random", "grid")
+FIDELITIES = ("qss", "coarse", "full")
 
 
 @dataclass(frozen=True)
@@ -139,6 +143,12 @@ class CampaignSpec:
     grid: dict = field(default_factory=dict)
     grid_mode: str = "product"
     description: str = ""
+    fidelities: tuple = ("full",)
+
+    @property
+    def cheap_fidelity(self) -> str | None:
+        """The cheap fidelity that screens designs (``"qss"`` or ``"coarse"``), or None."""
+        return self.fidelities[0] if len(self.fidelities) > 1 else None
 
     # -- derived -------------------------------------------------------------------------------
     @property
@@ -159,6 +169,8 @@ class CampaignSpec:
         for k in ("path", "solves", "hours", "workers", "storage_url", "description", "lease_s",
                   "outage_s", "warm_start"):
             keep.pop(k)
+        if tuple(keep["fidelities"]) == ("full",):  # campaigns from before the field
+            keep.pop("fidelities")
         return hashlib.sha256(json.dumps(keep, sort_keys=True, default=str).encode()).hexdigest()
 
     def grid_points(self) -> list[dict]:
@@ -368,6 +380,7 @@ def load_spec(path, base=None) -> CampaignSpec:
     from fullmodel.forces import REACTION_TORQUE
     from fullmodel.laptime import CONTROL_RATE_WEIGHT
 
+    fidelities = _fidelities(path, smp.get("fidelities", ["full"]), sampler, design)
     model_choices = {}
     for key, choices in (("reaction_torque", REACTION_TORQUE), ("brakes", BRAKE_MODELS)):
         value = ev.get(key, choices[0])
@@ -398,8 +411,36 @@ def load_spec(path, base=None) -> CampaignSpec:
         outage_s=_num(path, "storage.outage_s", data.get("storage", {}).get("outage_s", 600.0),
                       positive=True), grid={k: list(v) for k, v in grid.items()},
         grid_mode=grid_mode,
-        description=str(data.get("description", "")),
+        description=str(data.get("description", "")), fidelities=fidelities,
     )
+
+
+def _fidelities(path, value, sampler: str, design) -> tuple:
+    """``[sampler] fidelities``: cheap to costly, ending with ``"full"``; one cheap fidelity
+    at most (the sampler's prior-mean model has one cheap level)."""
+    where = "sampler.fidelities"
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value) or not value:
+        raise _err(path, where, f"expected a list of names from {list(FIDELITIES)}, got "
+                   f"{value!r}")
+    for v in value:
+        if v not in FIDELITIES:
+            raise _err(path, where, f"unknown fidelity {v!r}; expected names from "
+                       f"{list(FIDELITIES)}")
+    if value[-1] != "full" or len(set(value)) != len(value):
+        raise _err(path, where, f"expected cheap to costly, each once, ending with 'full', got "
+                   f"{value!r}")
+    if len(value) > 2:
+        raise _err(path, where, f"expected at most one cheap fidelity before 'full' (e.g. "
+                   f"['qss', 'full']), got {value!r}")
+    if len(value) == 2:
+        if sampler != "surrogate":
+            raise _err(path, where, f"a cheap fidelity needs sampler 'surrogate', got "
+                       f"{sampler!r}")
+        cats = [d.name for d in design if d.categorical]
+        if cats:
+            raise _err(path, where, f"a cheap fidelity needs numeric design variables only; "
+                       f"{cats} are categorical")
+    return tuple(value)
 
 
 def preset_specs() -> dict[str, Path]:

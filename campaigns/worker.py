@@ -139,8 +139,16 @@ def make_campaign_sampler(spec):
         return optuna.samplers.RandomSampler(seed=worker_seed)
     dists = distributions_of(spec)
     if spec.sampler == "surrogate":
+        cheap = {}
+        if spec.cheap_fidelity is not None:
+            from .fidelity import cheap_lap
+
+            cheap = {"low_fidelity": cheap_lap(spec, spec.cheap_fidelity),
+                     "low_fidelity_name": spec.cheap_fidelity}
+            if spec.cheap_fidelity == "coarse":  # a coarse solve costs half a full one
+                cheap.update(low_fidelity_start=2 * len(dists), low_fidelity_local=0)
         sampler = make_sampler("surrogate", dists, spec.seed, n_startup_trials=spec.n_startup,
-                               model_options=spec.surrogate or None)
+                               model_options=spec.surrogate or None, **cheap)
         sampler.reseed_rng(worker_seed)
         return sampler
     if spec.sampler in ("gp", "tpe"):

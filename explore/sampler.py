@@ -133,7 +133,9 @@ class SurrogateSampler(BaseSampler):
                  n_candidates: int = 2048, n_local: int = 1536, tau_threshold: float = 0.0,
                  tau_window: int = 10, full_retrain_every: int = 10,
                  model: str = "auto", model_options: Mapping | None = None,
-                 stall_window: int = 8, startup: str = "random", warp: str = "auto"):
+                 stall_window: int = 8, startup: str = "random", warp: str = "auto",
+                 low_fidelity=None, low_fidelity_start: int | None = None,
+                 low_fidelity_local: int | None = None, low_fidelity_name: str = "cheap"):
         if warp not in ("auto", "log", "none"):
             raise ValueError(f"warp must be 'auto', 'log' or 'none', but got {warp!r}")
         self.warp = warp
@@ -171,6 +173,13 @@ class SurrogateSampler(BaseSampler):
         self._intersection = IntersectionSearchSpace(include_pruned=True)
         self._cache: dict = {}
         self._warp_params = None
+        if low_fidelity is not None and not callable(low_fidelity):
+            raise ValueError(f"low_fidelity must be callable (params -> value), got "
+                             f"{low_fidelity!r}")
+        self.low_fidelity = low_fidelity
+        self.low_fidelity_start = low_fidelity_start
+        self.low_fidelity_local = low_fidelity_local
+        self.low_fidelity_name = str(low_fidelity_name)
 
     def reseed_rng(self, seed: int | None = None) -> None:
         """New random streams for the candidate pool and the helper samplers (the Sobol
@@ -245,6 +254,8 @@ class SurrogateSampler(BaseSampler):
         if not search_space:
             return {}
         box = numeric_box(search_space)
+        if self.low_fidelity is not None:
+            return self._mf_sample(study, trial, box, search_space)
         if trial.number < self.n_startup_trials:
             self._record(study, trial, self.startup)
             return self._to_params(self._start_point(trial.number, box.dim), box, search_space)
@@ -345,6 +356,129 @@ class SurrogateSampler(BaseSampler):
             shadow.add_trial(frozen)
         shadow.add_trial(optuna.trial.create_trial(state=TrialState.RUNNING))
         return shadow, shadow.trials[-1]
+
+    # -- multi-fidelity ------------------------------------------------------------------------
+    def _cheap_for(self, box: DesignBox):
+        from .fidelity import CheapFidelity
+
+        cheap = self._cache.get("cheap")
+        if cheap is None or cheap.box != box:
+            n_start = self.low_fidelity_start or max(10 * box.dim, 40)
+            cheap = CheapFidelity(self.low_fidelity, box, n_start=n_start,
+                                  entropy=self._start_entropy, name=self.low_fidelity_name,
+                                  seed=0 if self._seed is None else int(self._seed))
+            self._cache["cheap"] = cheap
+        return cheap
+
+    def _mf_sample(self, study, trial, box, search_space) -> dict:
+        """A proposal with a cheap fidelity (``low_fidelity``): the model is
+        :class:`explore.fidelity.PriorMeanModel`, the cheap GP as the prior mean of the costly
+        objective. It replaces the start-up design: the first costly design is the cheap
+        model's best. Before a design is proposed its cheap value is computed; when it falls
+        outside the cheap GP's 3-sigma band (the model was wrong there) the models are refitted
+        and the proposal is made again (at most twice: "screened" designs, counted). The
+        cheap evaluations and their time are recorded with the trial
+        (``chicane:fidelity``)."""
+        def to_params(u):
+            return self._to_params(u, box, search_space)
+
+        cheap = self._cheap_for(box)
+        n0, s0 = cheap.n_evals, cheap.seconds
+        cheap.start(to_params)
+        finished = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL))
+        table = self._table(finished, box)
+        names = list(box.names)
+        done = box.to_unit(table[names].to_numpy(float)) if len(table) else np.empty((0, box.dim))
+        if len(done):
+            cheap.evaluate(done, to_params)  # the cheap value at every costly design
+        feas = table[table["feasible"]] if len(table) else table
+        n_local = box.dim if self.low_fidelity_local is None else int(self.low_fidelity_local)
+        if len(feas) and n_local > 0:  # cheap points around the best designs: g sharp there
+            top = box.to_unit(feas.nsmallest(min(3, len(feas)), TARGET)[names].to_numpy(float))
+            local = top[self._rng.integers(0, len(top), n_local)] + \
+                0.05 * self._rng.standard_normal((n_local, box.dim))
+            cheap.evaluate(np.clip(local, 0.0, 1.0), to_params)
+        pending = [t for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+                   if t.number != trial.number and all(n in t.params for n in names)]
+        P = box.to_unit(np.array([[t.params[n] for n in names] for t in pending])) \
+            if pending else np.empty((0, box.dim))
+        screened, q = 0, math.nan
+        for _ in range(3):
+            model, clf = self._mf_models(box, table, cheap)
+            # the incumbent for EI and the designs to perturb: the costly results' best and the
+            # cheap model's best designs (before any costly result, those alone)
+            Uc = np.array(cheap.U)
+            mc = model.predict_unit(Uc)[0]
+            top = Uc[np.argsort(mc)[:3]]
+            best = float(mc.min())
+            if len(feas):
+                y = feas[TARGET].to_numpy(float)
+                Uf = box.to_unit(feas[names].to_numpy(float))
+                top = np.concatenate([Uf[np.argsort(y)[:5]], top])
+                best = float(y.min())
+            # before the residual model exists, designs already solved are penalised too
+            Pall = P if model.residual is not None else np.concatenate([P, done])
+            u, mu = self._propose(box, table, model, clf, Pall, best=best, top=top)
+            u = box.to_unit(np.array([[to_params(u)[n] for n in names]], float))[0]
+            q = float(cheap.evaluate(u[None], to_params)[0])
+            mg, sg = model.cheap.predict_unit(u[None])
+            if not math.isfinite(q) or abs(q - float(mg[0])) <= 3.0 * max(float(sg[0]), 1e-9):
+                break
+            screened += 1
+        self._record(study, trial, "multi-fidelity", mu)
+        study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
+        study._storage.set_trial_system_attr(trial._trial_id, "chicane:fidelity", {
+            "name": cheap.name, "evals": cheap.n_evals - n0, "failed_total": cheap.n_failed,
+            "seconds": round(cheap.seconds - s0, 6), "value": q if math.isfinite(q) else None,
+            "screened": screened})
+        return self._to_params(u, box, search_space)
+
+    def _mf_models(self, box, table, cheap):
+        """:class:`explore.fidelity.PriorMeanModel` and the feasibility classifier."""
+        from .fidelity import PriorMeanModel, calibrate
+
+        g = cheap.model()
+        seed = 0 if self._seed is None else int(self._seed)
+        names = list(box.names)
+        clf = None
+        if len(table) and 0 < int(table["feasible"].sum()) < len(table):
+            clf = FeasibilityClassifier(box, seed=seed).fit(table)
+        feas = table[table["feasible"]] if len(table) else table
+        y = feas[TARGET].to_numpy(float) if len(feas) else np.zeros(0)
+        gx = g.predict_unit(box.to_unit(feas[names].to_numpy(float)))[0] if len(y) else y
+        spread = float(np.std(cheap.y))
+        if len(y) < 3:  # no residual model yet: a constant offset, its spread unknown
+            a, b = (float(np.mean(y - gx)), 1.0) if len(y) else (0.0, 1.0)
+            r_sd = max(float(np.std(y - gx)) if len(y) > 1 else 0.0, 0.1 * spread)
+            return PriorMeanModel(g, a, b, None, 0.0, r_sd), clf
+        a, b = calibrate(gx, y)
+        resid = feas.copy()
+        resid[TARGET] = y - a - b * gx
+        gcols = [gradient_column(TARGET, n) for n in names]
+        grads = all(c in resid.columns for c in gcols) and bool(resid[gcols].notna().all().all())
+        if grads:
+            dg = g.gradient(resid[names].to_numpy(float))
+            for j, c in enumerate(gcols):
+                resid[c] = resid[c].to_numpy(float) - b * dg[:, j]
+            keep = max(GEK_MAX // (box.dim + 1), 10)
+            if len(resid) > keep:
+                resid = resid.nsmallest(keep, TARGET)
+        else:
+            resid = resid.drop(columns=[c for c in gcols if c in resid.columns])
+        state = self._cache.get("mf_state")
+        if state is None or state["box"] != box or state["grads"] != grads:
+            state = {"box": box, "grads": grads, "theta": None, "n": 0}
+        init = None if len(y) - state["n"] >= self.full_retrain_every else state["theta"]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = GradientGP(box, target=TARGET, gradients=grads, seed=seed, init=init,
+                           steps=80).fit(resid)
+        state["theta"] = r.theta.numpy()
+        if init is None:
+            state["n"] = len(y)
+        self._cache["mf_state"] = state
+        self.last_calibration = (a, b)
+        return PriorMeanModel(g, a, b, r), clf
 
     # -- learning ------------------------------------------------------------------------------
     def _warp(self, table: pd.DataFrame, box: DesignBox) -> pd.DataFrame:
@@ -584,14 +718,19 @@ class SurrogateSampler(BaseSampler):
         self._stall_count = getattr(self, "_stall_count", 0) + 1
         return before - recent < 1e-3 * float(np.ptp(y)) and self._stall_count % 2 == 0
 
-    def _propose(self, box, table, model, clf, P):
+    def _propose(self, box, table, model, clf, P, best=None, top=None):
+        """The acquisition's best design in the unit box and its predicted value; ``best``
+        (the incumbent for EI) and ``top`` (the designs the local candidates perturb) default
+        to those of the feasible results in ``table``."""
         d = box.dim
-        feas = table[table["feasible"]]
-        y = feas[TARGET].to_numpy()
-        best = float(y.min())
-        self.exploring = self.acquisition == "ei" and self._stalled(y)
-        Uf = box.to_unit(feas[list(box.names)].to_numpy())
-        top = Uf[np.argsort(y)[: min(5, len(y))]]
+        feas = table[table["feasible"]] if len(table) else table
+        y = feas[TARGET].to_numpy() if len(feas) else np.zeros(0)
+        if best is None:
+            best = float(y.min())
+        self.exploring = self.acquisition == "ei" and len(y) > 0 and self._stalled(y)
+        if top is None:
+            Uf = box.to_unit(feas[list(box.names)].to_numpy())
+            top = Uf[np.argsort(y)[: min(5, len(y))]]
         pool = [qmc.Sobol(d=d, scramble=True, seed=self._rng).random(self.n_candidates)]
         per = max(1, self.n_local // (3 * len(top)))
         for scale in (0.1, 0.02, 0.004):

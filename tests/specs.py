@@ -39,7 +39,7 @@ def campaign_spec(name: str = "t", *, solves: int = 4, design: dict | None = Non
                   evaluator: dict | None = None, sampler: str = "random", seed: int = 1,
                   n_startup: int | None = None, refine_top: int | None = None,
                   storage: dict | None = None, surrogate: dict | None = None,
-                  description: str | None = None) -> str:
+                  description: str | None = None, fidelities: list | None = None) -> str:
     """TOML text of a campaign spec; ``evaluator`` adds fields after ``spacing``."""
     lines = [f'name = "{name}"']
     if description is not None:
@@ -54,6 +54,8 @@ def campaign_spec(name: str = "t", *, solves: int = 4, design: dict | None = Non
     smp = {"name": sampler, "seed": seed}
     if n_startup is not None:
         smp["n_startup"] = n_startup
+    if fidelities is not None:
+        smp["fidelities"] = list(fidelities)
     lines += _table("sampler", smp) + [""]
     if refine_top is not None:
         lines += _table("refine", {"top": refine_top}) + [""]

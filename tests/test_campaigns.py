@@ -59,6 +59,17 @@ def tree_digest(root: Path) -> str:
     ({'name = "chicane-short"': 'name = "chicane-shrt"'}, "track.name:"),
     ({'solves = 4': 'solves = 0'}, "budget.solves: expected a finite number >= 1, got 0"),
     ({'name = "random"': 'name = "annealing"'}, "sampler.name: expected one of"),
+    ({'seed = 1': 'seed = 1\nfidelities = ["full", "qss"]'},
+     "sampler.fidelities: expected cheap to costly, each once, ending with 'full', got "
+     "['full', 'qss']"),
+    ({'seed = 1': 'seed = 1\nfidelities = ["qss", "coarse", "full"]'},
+     "sampler.fidelities: expected at most one cheap fidelity before 'full'"),
+    ({'seed = 1': 'seed = 1\nfidelities = ["fast", "full"]'},
+     "sampler.fidelities: unknown fidelity 'fast'"),
+    ({'seed = 1': 'seed = 1\nfidelities = ["qss", "full"]'},
+     "sampler.fidelities: a cheap fidelity needs sampler 'surrogate', got 'random'"),
+    ({'seed = 1': 'seed = 1\nfidelities = "qss"'},
+     "sampler.fidelities: expected a list of names from ['qss', 'coarse', 'full'], got 'qss'"),
 ])
 def test_spec_errors_name_the_field(tmp_path, change, message):
     path = write(tmp_path, spec_text(**change))

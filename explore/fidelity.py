@@ -1,0 +1,177 @@
+"""Multi-fidelity screening: a cheap fidelity of the objective as the prior mean of the costly one.
+
+The model is the autoregressive one of Kennedy & O'Hagan ("Predicting the output from a complex
+computer code when fast approximations are available", Biometrika 87(1), 2000)::
+
+    f(x) = a + b g(x) + r(x)
+
+* ``g``: a Gaussian process fitted to many cheap evaluations (a random start design, points
+  around the best designs found so far, and the cheap value at every costly design);
+* ``a``, ``b``: least squares on the costly results, shrunk towards ``b = 1`` by the weight
+  of two results (with a handful of results the slope alone is noise);
+* ``r``: a GP on the residuals ``f - a - b g``; gradient-enhanced when the costly results carry
+  gradients (``dr = df - b dg``, with ``dg`` the cheap GP's own derivative).
+
+The predictive standard deviation combines ``r``'s and ``b`` times ``g``'s. With the QSS lap as the
+cheap fidelity of the 14-DOF lap (milliseconds against seconds), the cheap model knows the
+design box before the first costly solve, so the costly start-up design is replaced by the cheap
+one (see :class:`explore.SurrogateSampler`, ``low_fidelity``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+import torch
+
+from surrogates import DesignBox
+from surrogates.gek import GradientGP
+
+from .errors import ExploreError
+
+__all__ = ["CheapFidelity", "PriorMeanModel", "calibrate"]
+
+log = logging.getLogger("chicane.explore")
+CHEAP = "cheap"
+MAX_POINTS = 800  # cheap values the cheap GP conditions on, at most
+
+
+class CheapFidelity:
+    """Cheap evaluations of the objective on the unit box, and the GP fitted to them.
+
+    ``fn(params) -> float`` is the cheap fidelity (a non-finite value or an exception: no value
+    at that design; the first exception is logged). ``n_start`` random designs are evaluated
+    before the first costly proposal, drawn from a stream keyed by ``entropy`` (so that every
+    worker of a campaign evaluates the same ones). Every evaluation is counted, with its time.
+    """
+
+    def __init__(self, fn: Callable[[dict], float], box: DesignBox, *, n_start: int,
+                 entropy: int, name: str = CHEAP, seed: int = 0):
+        if not callable(fn):
+            raise ExploreError(f"low_fidelity must be callable (params -> value), got {fn!r}")
+        if n_start < 2:
+            raise ExploreError(f"low_fidelity_start must be >= 2, got {n_start}")
+        self.fn, self.box, self.n_start, self.name = fn, box, int(n_start), name
+        self.entropy, self.seed = int(entropy), int(seed)
+        self.U: list[np.ndarray] = []
+        self.y: list[float] = []
+        self._known: dict[tuple, float] = {}
+        self.n_evals = 0
+        self.n_failed = 0
+        self.seconds = 0.0
+        self._gp = None
+        self._gp_n = -1
+        self._theta = None
+        self._warned = False
+
+    @staticmethod
+    def _key(u) -> tuple:
+        return tuple(np.round(np.asarray(u, float), 9).tolist())
+
+    def evaluate(self, U, to_params: Callable[[np.ndarray], dict]) -> np.ndarray:
+        """Cheap values at unit points ``U`` (cached: a design is evaluated once)."""
+        out = []
+        for u in np.atleast_2d(np.asarray(U, float)):
+            k = self._key(u)
+            if k not in self._known:
+                t0 = time.perf_counter()
+                try:
+                    v = float(self.fn(to_params(u)))
+                except Exception as exc:  # a cheap model that fails at a design: no value there
+                    if not self._warned:
+                        log.warning("cheap fidelity %s failed at %s: %s", self.name,
+                                    to_params(u), exc)
+                        self._warned = True
+                    v = math.nan
+                self.seconds += time.perf_counter() - t0
+                self.n_evals += 1
+                if not math.isfinite(v):
+                    self.n_failed += 1
+                    v = math.nan
+                else:
+                    self.U.append(np.array(u, float))
+                    self.y.append(v)
+                self._known[k] = v
+            out.append(self._known[k])
+        return np.array(out)
+
+    def start(self, to_params) -> None:
+        """The start design (once)."""
+        if self._gp_n >= 0 or len(self.y) >= self.n_start:
+            return
+        rng = np.random.default_rng([self.entropy, 0x6368, self.box.dim])
+        self.evaluate(rng.random((self.n_start, self.box.dim)), to_params)
+        if len(self.y) < 2:
+            raise ExploreError(
+                f"cheap fidelity {self.name!r} gave no value at {self.n_evals} of "
+                f"{self.n_evals} start designs (expected a finite value at most designs)")
+
+    def model(self) -> GradientGP:
+        """The GP on the cheap values, refitted when they grew (warm-started after the first)."""
+        if self._gp is not None and self._gp_n == len(self.y):
+            return self._gp
+        U, y = np.array(self.U), np.array(self.y)
+        if len(y) > MAX_POINTS:  # the start design and the best of the rest
+            rest = self.n_start + np.argsort(y[self.n_start:])[:MAX_POINTS - self.n_start]
+            keep = np.concatenate([np.arange(min(self.n_start, len(y))), rest])
+            U, y = U[keep], y[keep]
+        table = pd.DataFrame(self.box.from_unit(U), columns=list(self.box.names))
+        table[CHEAP] = y
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            gp = GradientGP(self.box, target=CHEAP, gradients=False, seed=self.seed,
+                            init=self._theta, steps=80).fit(table)
+        self._theta = gp.theta.numpy()
+        self._gp, self._gp_n = gp, len(self.y)
+        return gp
+
+
+def calibrate(g: np.ndarray, y: np.ndarray, prior_weight: float = 2.0) -> tuple[float, float]:
+    """``a, b`` of ``y ~ a + b g`` by least squares, the slope shrunk towards 1 with the weight
+    of ``prior_weight`` results; ``b`` is kept >= 0 (a cheap model that ranks designs the
+    other way round is no prior). With no result: ``(0, 1)``."""
+    g, y = np.asarray(g, float), np.asarray(y, float)
+    if len(y) == 0:
+        return 0.0, 1.0
+    gm, ym = g.mean(), y.mean()
+    sgg = float(((g - gm) ** 2).sum())
+    sgy = float(((g - gm) * (y - ym)).sum())
+    k = prior_weight * (sgg / len(g) if sgg > 0 else 1.0)
+    b = max((sgy + k) / (sgg + k), 0.0)
+    return float(ym - b * gm), float(b)
+
+
+class PriorMeanModel:
+    """``a + b g(x) + r(x)`` (see the module docstring); ``residual=None``: ``r`` is the
+    constant ``r_mean`` with standard deviation ``r_sd`` (before three costly results)."""
+
+    kind = "multi-fidelity"
+
+    def __init__(self, cheap: GradientGP, a: float, b: float, residual=None,
+                 r_mean: float = 0.0, r_sd: float = 0.0):
+        self.cheap, self.a, self.b, self.residual = cheap, float(a), float(b), residual
+        self.r_mean, self.r_sd = float(r_mean), float(r_sd)
+
+    def predict_unit(self, U):
+        U = np.atleast_2d(np.asarray(U, float))
+        mg, sg = self.cheap.predict_unit(U)
+        if self.residual is None:
+            mr, sr = np.full(len(U), self.r_mean), np.full(len(U), self.r_sd)
+        else:
+            mr, sr = self.residual.predict_unit(U)
+        return self.a + self.b * mg + mr, np.sqrt(sr**2 + (self.b * sg) ** 2)
+
+    def torch_predict(self, u: torch.Tensor):
+        mg, sg = self.cheap.torch_predict(u)
+        if self.residual is None:
+            mr = torch.full_like(mg, self.r_mean)
+            sr = torch.full_like(mg, self.r_sd)
+        else:
+            mr, sr = self.residual.torch_predict(u)
+        return self.a + self.b * mg + mr, torch.sqrt(sr**2 + (self.b * sg) ** 2)
