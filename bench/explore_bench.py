@@ -317,16 +317,23 @@ def report(args):
 
 
 def suggest_time(args):
-    """Time per suggestion of the surrogate sampler at 300 trials (Hartmann6, values only)."""
-    fn = hartmann6
-    box = PROBLEMS["hartmann6"][1]
+    """Time per suggestion of the surrogate sampler at 300 trials on one core (the rotated 8-D
+    quadratic, with and without gradients): 290 finished trials from random designs, then
+    the median of 10 asks (each told before the next)."""
+    import torch
+
+    torch.set_num_threads(1)
+    fn = rotquad8
+    box = PROBLEMS["rotquad8"][1]
     names = list(box)
+    lo = np.array([b[0] for b in box.values()])
+    hi = np.array([b[1] for b in box.values()])
     dists = explore.as_distributions(box)
     for grads in (False, True):
         study = optuna.create_study(sampler=explore.SurrogateSampler(dists, seed=0))
         rng = np.random.default_rng(0)
-        for _ in range(290):  # 290 finished trials from random designs, then time 10 asks
-            x = rng.random(6)
+        for _ in range(290):
+            x = lo + rng.random(len(names)) * (hi - lo)
             f, g = fn(x)
             study.add_trial(optuna.trial.create_trial(
                 params=dict(zip(names, x.tolist(), strict=True)), distributions=dists,

@@ -607,7 +607,12 @@ class SurrogateSampler(BaseSampler):
             keep = max(GEK_MAX // (box.dim + 1), 10)
             sub = feas_table.nsmallest(keep, TARGET) if len(feas_table) > keep else feas_table
             init = None if full else state.get("gek_theta")
-            model = GradientGP(box, target=TARGET, seed=seed, init=init, steps=40).fit(sub)
+            # between full retrains: 3 Adam steps from the last hyperparameters once the
+            # system is large (one new result among hundreds barely moves them; a step costs
+            # ~0.15 s at 1200 data): at 300 trials in 8-D the suggestion took 4.9 s with 10
+            warm = 3 if len(sub) * (box.dim + 1) > 600 else None
+            model = GradientGP(box, target=TARGET, seed=seed, init=init, steps=40,
+                               warm_steps=warm).fit(sub)
             state["gek_theta"] = model.theta.numpy()
             if full:
                 state["since"] = 0

@@ -29,12 +29,13 @@ from .table import TrainingData
 
 __all__ = ["GradientGP"]
 
-_DEFAULTS = dict(steps=80, lr=0.05, seed=0, init=None)
+_DEFAULTS = dict(steps=80, lr=0.05, seed=0, init=None, warm_steps=None)
 
 
 class GradientGP(Surrogate):
     """GEK on the unit box. Settings: steps=80 (Adam steps on the hyperparameters), lr=0.05,
-    seed=0, init=None (hyperparameters of a previous fit to start from: fewer steps needed)."""
+    seed=0, init=None (hyperparameters of a previous fit to start from: fewer steps needed),
+    warm_steps=None (the steps from ``init``; default max(10, steps // 4))."""
 
     kind = "gradient-gp"
 
@@ -76,14 +77,16 @@ class GradientGP(Surrogate):
         sg2 = torch.exp(theta[d + 2].clamp(math.log(1e-8), 0.0))
         return ell, sf2, sn2, sg2
 
-    def _factor(self, theta, U, target, n, with_g):
+    def _kernel_matrix(self, theta, U, n, with_g):
         ell, sf2, sn2, sg2 = self._unpack(theta)
         K = sf2 * self._blocks(U, U, ell, with_g, with_g)
         noise = torch.full((K.shape[0],), 0.0, dtype=K.dtype)
         noise[:n] = sn2
         noise[n:] = sg2
-        K = K + torch.diag(noise + 1e-10 * sf2)
-        L, info = torch.linalg.cholesky_ex(K)
+        return K + torch.diag(noise + 1e-10 * sf2)
+
+    def _factor(self, theta, U, target, n, with_g):
+        L, info = torch.linalg.cholesky_ex(self._kernel_matrix(theta, U, n, with_g))
         return L, int(info)
 
     def _fit(self, data: TrainingData) -> None:
@@ -101,20 +104,28 @@ class GradientGP(Surrogate):
                                dtype=torch.float64))
         theta = theta0.clone().requires_grad_(True)
         opt = torch.optim.Adam([theta], lr=float(self.params["lr"]))
-        steps = int(self.params["steps"]) if init is None else max(
-            10, int(self.params["steps"]) // 4)
+        warm = self.params.get("warm_steps")
+        steps = int(self.params["steps"]) if init is None else (
+            int(warm) if warm is not None else max(10, int(self.params["steps"]) // 4))
         best, best_theta = math.inf, theta0.clone()
         with torch.enable_grad():
             for _ in range(steps):
                 opt.zero_grad()
-                L, info = self._factor(theta, U, target, n, with_g)
+                K = self._kernel_matrix(theta, U, n, with_g)
+                L, info = torch.linalg.cholesky_ex(K.detach())
                 if info:
                     break
                 alpha = torch.cholesky_solve(target[:, None], L)
-                nll = 0.5 * (target[:, None] * alpha).sum() + torch.log(torch.diagonal(L)).sum()
-                if float(nll.detach()) < best:
-                    best, best_theta = float(nll.detach()), theta.detach().clone()
-                nll.backward()
+                nll = 0.5 * float((target[:, None] * alpha).sum()) + float(
+                    torch.log(torch.diagonal(L)).sum())
+                if nll < best:
+                    best, best_theta = nll, theta.detach().clone()
+                # d nll / dK = (K^-1 - alpha alpha^T) / 2 (Rasmussen & Williams eq. 5.9), so
+                # the gradient in theta is that of sum(W * K) with W held fixed: the same
+                # gradient as autograd through the Cholesky factor, whose backward pass is
+                # ~16x its forward one in torch (n = 1200: 0.67 s against 0.04 s)
+                W = 0.5 * (torch.cholesky_inverse(L) - alpha @ alpha.T)
+                (W * K).sum().backward()
                 opt.step()
         self.theta = best_theta
         with torch.no_grad():

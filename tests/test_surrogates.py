@@ -333,3 +333,33 @@ def test_gradient_enhanced_gp_uses_gradients():
     g_true = gradient(fn, X[:200]) * span
     rel = np.linalg.norm(gek.gradient(X[:200]) * span - g_true) / np.linalg.norm(g_true)
     assert rel < 0.02, rel
+
+
+def test_gek_likelihood_gradient_equals_autograd_through_the_cholesky_factor():
+    """GradientGP's fit takes the gradient of the negative log marginal likelihood as that of
+    sum(W * K), W = (K^-1 - alpha alpha^T) / 2 held fixed (Rasmussen & Williams eq. 5.9);
+    the reference is torch's autograd through the Cholesky factor. Values and gradients,
+    15 points in 3-D: they agree to rounding (1e-9 relative)."""
+    import math
+
+    import torch
+
+    from surrogates.gek import GradientGP
+
+    box = S.DesignBox.from_bounds({f"x{i}": (0.0, 1.0) for i in range(3)})
+    gp = GradientGP(box, target="y")
+    rng = np.random.default_rng(0)
+    U = torch.as_tensor(rng.random((15, 3)))
+    y = torch.as_tensor(rng.standard_normal(15 * 4))[:, None]
+    theta = torch.tensor([math.log(0.3), math.log(0.5), math.log(0.2), 0.1, math.log(1e-3),
+                          math.log(1e-3)], dtype=torch.float64)
+    ref = theta.clone().requires_grad_(True)
+    L = torch.linalg.cholesky(gp._kernel_matrix(ref, U, 15, True))
+    nll = 0.5 * (y * torch.cholesky_solve(y, L)).sum() + torch.log(torch.diagonal(L)).sum()
+    nll.backward()
+    ours = theta.clone().requires_grad_(True)
+    K = gp._kernel_matrix(ours, U, 15, True)
+    L = torch.linalg.cholesky(K.detach())
+    alpha = torch.cholesky_solve(y, L)
+    (0.5 * (torch.cholesky_inverse(L) - alpha @ alpha.T) * K).sum().backward()
+    assert torch.allclose(ours.grad, ref.grad, rtol=1e-9, atol=1e-9 * float(ref.grad.abs().max()))
