@@ -24,6 +24,11 @@ value-only problems with few points a GP is the better model, and Optuna's acqui
 better tuned than a second copy here (measured on Hartmann6: this module's own GP-EI stalled in the
 local minimum at regret 0.12 where Optuna's reached 0.003 after 50 evaluations).
 
+With a cheap fidelity of the objective (``low_fidelity``, e.g. the QSS lap of the 14-DOF one) the
+proposals are made on the cheap GP as the prior mean of the costly objective
+(:mod:`explore.fidelity`; ``chicane:proposal = "multi-fidelity"``), and the cheap start design
+replaces the costly start-up.
+
 The sampler learns from all three outcomes: feasible COMPLETE trials train the regressor,
 infeasible COMPLETE trials (a positive constraint) and FAIL trials train the classifier. It never
 sees a penalty value.
@@ -125,7 +130,11 @@ class SurrogateSampler(BaseSampler):
     retrains new results only continue the training of the current weights), ``model_options``
     (settings of :class:`surrogates.DeepEnsemble`), ``startup`` (``"random"`` or ``"sobol"``
     start-up design), ``warp`` (output scale of the models: ``"auto"``, ``"log"``, ``"none"``;
-    see :meth:`_warp`).
+    see :meth:`_warp`), ``low_fidelity`` (a cheap fidelity of the objective, ``params ->
+    value``: multi-fidelity proposals, see :meth:`_mf_sample` and :mod:`explore.fidelity`),
+    ``low_fidelity_start`` (its random start design, default ``max(10 d, 40)`` points),
+    ``low_fidelity_local`` (its points around the best designs per proposal, default ``d``),
+    ``low_fidelity_name`` (its name in the trial records).
     """
 
     def __init__(self, space: Mapping | None = None, *, seed: int | None = None,
