@@ -252,3 +252,19 @@ def test_grid_presets_queue_their_points_in_order(tmp_path):
     fixed = [t.system_attrs["fixed_params"] for t in trials]  # queued, not yet asked
     got = [(p["unsprung_mass_front"], p["unsprung_mass_rear"]) for p in fixed]
     assert got == [(11.0, 13.0), (15.0, 17.0), (19.0, 21.0), (23.0, 25.0)]  # Table III rows
+
+
+def test_fidelities_default_keeps_the_fingerprint_and_a_cheap_one_changes_it(tmp_path):
+    """Campaigns created before ``[sampler] fidelities`` existed must resume: the default
+    (full only) leaves the fingerprint as it was; a cheap fidelity is a different campaign."""
+    plain = load_spec(write(tmp_path, spec_text(name="f"), "a.toml"))
+    explicit = load_spec(write(tmp_path, spec_text(
+        name="f", **{'seed = 1': 'seed = 1\nfidelities = ["full"]'}), "b.toml"))
+    cheap = load_spec(write(tmp_path, spec_text(
+        name="f", **{'name = "random"': 'name = "surrogate"',
+                     'seed = 1': 'seed = 1\nfidelities = ["qss", "full"]'}), "c.toml"))
+    surrogate = load_spec(write(tmp_path, spec_text(
+        name="f", **{'name = "random"': 'name = "surrogate"'}), "d.toml"))
+    assert plain.fingerprint() == explicit.fingerprint()
+    assert plain.cheap_fidelity is None and cheap.cheap_fidelity == "qss"
+    assert cheap.fingerprint() != surrogate.fingerprint()
