@@ -100,6 +100,13 @@ def _log_ei_torch(mu, sd, best):
     return torch.where(z < -6, far, near) + torch.log(sd)
 
 
+def _has_gradients(rows: pd.DataFrame, box: DesignBox) -> bool:
+    """Every row (the feasible results) carries the objective's gradient in every variable."""
+    cols = [gradient_column(TARGET, n) for n in box.names]
+    return bool(len(rows)) and all(c in rows.columns for c in cols) and bool(
+        rows[cols].notna().all().all())
+
+
 def _gp_log_density(U: np.ndarray, y: np.ndarray) -> float:
     """Log marginal likelihood of ``y`` (not standardised) under a GP fitted to it: ARD
     Matern-5/2 plus white noise on standardised values, with the standardisation's Jacobian
@@ -464,7 +471,7 @@ class SurrogateSampler(BaseSampler):
         resid = feas.copy()
         resid[TARGET] = y - a - b * gx
         gcols = [gradient_column(TARGET, n) for n in names]
-        grads = all(c in resid.columns for c in gcols) and bool(resid[gcols].notna().all().all())
+        grads = _has_gradients(resid, box)
         if grads:
             dg = g.gradient(resid[names].to_numpy(float))
             for j, c in enumerate(gcols):
@@ -518,8 +525,7 @@ class SurrogateSampler(BaseSampler):
         delta = 0.1 * (float(np.median(y)) - lo)
         if not delta > 0:
             return table
-        grads = all(gradient_column(TARGET, n) in table.columns for n in box.names) and bool(
-            table.loc[feas, [gradient_column(TARGET, n) for n in box.names]].notna().all().all())
+        grads = _has_gradients(table.loc[feas], box)
         if not self._use_log_warp(table.loc[feas, list(box.names)], y, lo, delta, box, grads):
             return table
         out = table.copy()
@@ -599,9 +605,7 @@ class SurrogateSampler(BaseSampler):
         n_feas = int(table["feasible"].sum())
         seed = 0 if self._seed is None else int(self._seed)
         feas_table = table[table["feasible"]]
-        gcols = [gradient_column(TARGET, n) for n in box.names]
-        grads = bool(len(feas_table)) and all(c in feas_table.columns for c in gcols) and bool(
-            feas_table[gcols].notna().all().all())
+        grads = _has_gradients(feas_table, box)
         state = self._cache.get("state")
         if state is None or state["box"] != box or state["grads"] != grads:
             state = {"box": box, "grads": grads, "since": self.full_retrain_every, "kind": None,
