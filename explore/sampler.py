@@ -446,7 +446,7 @@ class SurrogateSampler(BaseSampler):
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:fidelity", {
             "name": cheap.name, "evals": cheap.n_evals - n0, "failed_total": cheap.n_failed,
             "seconds": round(cheap.seconds - s0, 6), "value": q if math.isfinite(q) else None,
-            "screened": screened})
+            "screened": screened, "prior": bool(model.b > 0)})
         return self._to_params(u, box, search_space)
 
     def _mf_models(self, box, table, cheap):
@@ -468,32 +468,49 @@ class SurrogateSampler(BaseSampler):
             r_sd = max(float(np.std(y - gx)) if len(y) > 1 else 0.0, 0.1 * spread)
             return PriorMeanModel(g, a, b, None, 0.0, r_sd), clf
         a, b = calibrate(gx, y)
-        resid = feas.copy()
-        resid[TARGET] = y - a - b * gx
-        gcols = [gradient_column(TARGET, n) for n in names]
-        grads = _has_gradients(resid, box)
-        if grads:
-            dg = g.gradient(resid[names].to_numpy(float))
-            for j, c in enumerate(gcols):
-                resid[c] = resid[c].to_numpy(float) - b * dg[:, j]
+        rows = feas
+        grads = _has_gradients(feas, box)
+        if grads:  # beyond GEK_MAX data: the best designs only, as in _models
             keep = max(GEK_MAX // (box.dim + 1), 10)
-            if len(resid) > keep:
-                resid = resid.nsmallest(keep, TARGET)
-        else:
-            resid = resid.drop(columns=[c for c in gcols if c in resid.columns])
+            if len(rows) > keep:
+                rows = rows.nsmallest(keep, TARGET)
+        y_s = rows[TARGET].to_numpy(float)
+        g_s = g.predict_unit(box.to_unit(rows[names].to_numpy(float)))[0]
+        dg = g.gradient(rows[names].to_numpy(float)) if grads else None
+        gcols = [gradient_column(TARGET, n) for n in names]
         state = self._cache.get("mf_state")
         if state is None or state["box"] != box or state["grads"] != grads:
-            state = {"box": box, "grads": grads, "theta": None, "n": 0}
-        init = None if len(y) - state["n"] >= self.full_retrain_every else state["theta"]
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            r = GradientGP(box, target=TARGET, gradients=grads, seed=seed, init=init,
-                           steps=80).fit(resid)
-        state["theta"] = r.theta.numpy()
-        if init is None:
+            state = {"box": box, "grads": grads, "theta": {}, "n": 0}
+        full = len(y) - state["n"] >= self.full_retrain_every
+        n_obs = len(rows) * (1 + (box.dim if grads else 0))
+        fits = {}
+        # Two models of the same data: the cheap prior (a + b g) and none (b = 0, the plain
+        # GP on f). The one with the higher marginal likelihood of f is used (the residual
+        # is f minus a known function, so the likelihoods compare directly; the
+        # standardisation's Jacobian n_obs log std is added). Measured on Norisring, 8
+        # variables: the QSS lap ranks designs near the optimum poorly (Kendall tau < 0 on
+        # the first 15 solves), and a forced prior made the residual rougher than f itself.
+        for kind, (aa, bb) in (("prior", (a, b)), ("plain", (0.0, 0.0))):
+            resid = rows.copy()
+            resid[TARGET] = y_s - aa - bb * g_s
+            if grads:
+                for j, c in enumerate(gcols):
+                    resid[c] = resid[c].to_numpy(float) - bb * dg[:, j]
+            else:
+                resid = resid.drop(columns=[c for c in gcols if c in resid.columns])
+            init = None if full else state["theta"].get(kind)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = GradientGP(box, target=TARGET, gradients=grads, seed=seed, init=init,
+                               steps=80).fit(resid)
+            state["theta"][kind] = r.theta.numpy()
+            fits[kind] = (r.metadata["nll"] + n_obs * math.log(r.y_std), aa, bb, r)
+        if full:
             state["n"] = len(y)
         self._cache["mf_state"] = state
-        self.last_calibration = (a, b)
+        kind = min(fits, key=lambda k: fits[k][0])
+        _, a, b, r = fits[kind]
+        self.last_calibration = (a, b, kind)
         return PriorMeanModel(g, a, b, r), clf
 
     # -- learning ------------------------------------------------------------------------------

@@ -186,3 +186,18 @@ def test_a_campaign_screens_with_the_qss_lap_and_reports_each_fidelity(tmp_path)
     assert fid["cheap"]["evaluations"] >= 40 + 2
     assert fid["prediction"]["n"] == 3
     assert "<h2>Fidelities</h2>" in page.read_text()
+
+
+def test_the_prior_is_used_when_it_explains_the_costly_results_and_not_otherwise():
+    """The prior-mean model and the plain GP are compared by marginal likelihood: with an exact
+    affine cheap model the prior is kept; with a cheap model unrelated to the costly one (a
+    wave across x1, ~5 in amplitude against a quadratic) the plain GP is used, so that an
+    uninformative cheap fidelity does not make the residual rougher than the objective."""
+    def unrelated(p):
+        return 5.0 * math.cos(7.0 * p["x1"]) + 2.0 * p["x0"]
+
+    for cheap, used in ((affine_cheap, True), (unrelated, False)):
+        smp = explore.SurrogateSampler(SPACE, seed=4, low_fidelity=cheap)
+        study = explore.minimize(costly_with_gradient, SPACE, 8, seed=4, sampler=smp)
+        assert study.trials[-1].system_attrs["chicane:fidelity"]["prior"] is used
+        assert smp.last_calibration[2] == ("prior" if used else "plain")
