@@ -67,8 +67,11 @@ class CheapFidelity:
         self.seconds = 0.0
         self._gp = None
         self._gp_n = -1
+        self._gp_warp = None
         self._theta = None
         self._warned = False
+        self.log_warp = False
+        self.warp_params = None
 
     @staticmethod
     def _key(u) -> tuple:
@@ -112,9 +115,20 @@ class CheapFidelity:
                 f"cheap fidelity {self.name!r} gave no value at {self.n_evals} of "
                 f"{self.n_evals} start designs (expected a finite value at most designs)")
 
+    def warp(self, v):
+        """The scale the cheap GP models: ``log(v - min + delta)`` (``delta`` = 10% of median -
+        min of the cheap values) when ``log_warp``, else ``v`` (see ``SurrogateSampler._warp``:
+        a box holds laps twice as long as the best, which otherwise set the GP's scales)."""
+        v = np.asarray(v, float)
+        if self.warp_params is None:
+            return v
+        lo, delta = self.warp_params
+        return np.log(np.maximum(v - lo + delta, 1e-300))
+
     def model(self) -> GradientGP:
-        """The GP on the cheap values, refitted when they grew (warm-started after the first)."""
-        if self._gp is not None and self._gp_n == len(self.y):
+        """The GP on the (warped) cheap values, refitted when they grew (warm-started after
+        the first)."""
+        if self._gp is not None and self._gp_n == len(self.y) and self._gp_warp == self.log_warp:
             return self._gp
         U, y = np.array(self.U), np.array(self.y)
         if len(y) > MAX_POINTS:  # the start design and the best of the rest
@@ -122,13 +136,16 @@ class CheapFidelity:
             keep = np.concatenate([np.arange(min(self.n_start, len(y))), rest])
             U, y = U[keep], y[keep]
         table = pd.DataFrame(self.box.from_unit(U), columns=list(self.box.names))
-        table[CHEAP] = y
+        lo, delta = float(np.min(self.y)), 0.1 * (float(np.median(self.y)) - float(np.min(self.y)))
+        self.warp_params = (lo, delta) if self.log_warp and delta > 0 else None
+        table[CHEAP] = self.warp(y)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             gp = GradientGP(self.box, target=CHEAP, gradients=False, seed=self.seed,
-                            init=self._theta, steps=80).fit(table)
+                            init=self._theta if self._gp_warp == self.log_warp else None,
+                            steps=80).fit(table)
         self._theta = gp.theta.numpy()
-        self._gp, self._gp_n = gp, len(self.y)
+        self._gp, self._gp_n, self._gp_warp = gp, len(self.y), self.log_warp
         return gp
 
 

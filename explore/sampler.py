@@ -402,7 +402,12 @@ class SurrogateSampler(BaseSampler):
         n0, s0 = cheap.n_evals, cheap.seconds
         cheap.start(to_params)
         finished = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL))
-        table = self._table(finished, box)
+        # the costly results on the scale of _warp (log with gradients: a far-off lap among
+        # close ones otherwise sets the GP's scales and EI proposes box corners, measured on
+        # Norisring: a 103.6 s lap among 48-50 s ones); the cheap GP on the same kind of scale
+        table = self._warp(self._table(finished, box), box)
+        n_feas = int(table["feasible"].sum()) if len(table) else 0
+        cheap.log_warp = self._warp_params is not None if n_feas >= 3 else self.warp != "none"
         names = list(box.names)
         done = box.to_unit(table[names].to_numpy(float)) if len(table) else np.empty((0, box.dim))
         if len(done):
@@ -427,7 +432,7 @@ class SurrogateSampler(BaseSampler):
             mc = model.predict_unit(Uc)[0]
             top = Uc[np.argsort(mc)[:3]]
             best = float(mc.min())
-            if len(feas):
+            if model.residual is not None:
                 y = feas[TARGET].to_numpy(float)
                 Uf = box.to_unit(feas[names].to_numpy(float))
                 top = np.concatenate([Uf[np.argsort(y)[:5]], top])
@@ -438,10 +443,12 @@ class SurrogateSampler(BaseSampler):
             u = box.to_unit(np.array([[to_params(u)[n] for n in names]], float))[0]
             q = float(cheap.evaluate(u[None], to_params)[0])
             mg, sg = model.cheap.predict_unit(u[None])
-            if not math.isfinite(q) or abs(q - float(mg[0])) <= 3.0 * max(float(sg[0]), 1e-9):
+            if not math.isfinite(q) or abs(float(cheap.warp(q)) - float(mg[0])) <= 3.0 * max(
+                    float(sg[0]), 1e-9):
                 break
             screened += 1
-        self._record(study, trial, "multi-fidelity", mu)
+        self._record(study, trial, "multi-fidelity",
+                     self._unwarp(mu) if model.residual is not None else None)
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:fidelity", {
             "name": cheap.name, "evals": cheap.n_evals - n0, "failed_total": cheap.n_failed,
@@ -462,11 +469,11 @@ class SurrogateSampler(BaseSampler):
         feas = table[table["feasible"]] if len(table) else table
         y = feas[TARGET].to_numpy(float) if len(feas) else np.zeros(0)
         gx = g.predict_unit(box.to_unit(feas[names].to_numpy(float)))[0] if len(y) else y
-        spread = float(np.std(cheap.y))
-        if len(y) < 3:  # no residual model yet: a constant offset, its spread unknown
-            a, b = (float(np.mean(y - gx)), 1.0) if len(y) else (0.0, 1.0)
-            r_sd = max(float(np.std(y - gx)) if len(y) > 1 else 0.0, 0.1 * spread)
-            return PriorMeanModel(g, a, b, None, 0.0, r_sd), clf
+        if len(y) < 3:
+            # no residual model yet: the cheap model alone, on its own scale (the costly results
+            # are only penalised designs; their scale is not yet known to _warp)
+            spread = float(np.std(cheap.warp(cheap.y)))
+            return PriorMeanModel(g, 0.0, 1.0, None, 0.0, 0.1 * spread), clf
         a, b = calibrate(gx, y)
         rows = feas
         grads = _has_gradients(feas, box)
