@@ -646,7 +646,8 @@ class SurrogateSampler(BaseSampler):
             init = None if full else state.get("gek_theta")
             # between full retrains: 3 Adam steps from the last hyperparameters once the
             # system is large (one new result among hundreds barely moves them; a step costs
-            # ~0.15 s at 1200 data): at 300 trials in 8-D the suggestion took 4.9 s with 10
+            # ~0.15 s at 1200 data); at 300 trials in 8-D on one core a suggestion took 5.6 s
+            # with 10 steps through the Cholesky backward, 1.2 s now (profiled side by side)
             warm = 3 if len(sub) * (box.dim + 1) > 600 else None
             model = GradientGP(box, target=TARGET, seed=seed, init=init, steps=40,
                                warm_steps=warm).fit(sub)
