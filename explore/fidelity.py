@@ -35,7 +35,7 @@ from surrogates.gek import GradientGP
 
 from .errors import ExploreError
 
-__all__ = ["CheapFidelity", "PriorMeanModel", "calibrate"]
+__all__ = ["CheapFidelity", "PriorMeanModel", "calibrate", "log_shift"]
 
 log = logging.getLogger("chicane.explore")
 CHEAP = "cheap"
@@ -136,7 +136,7 @@ class CheapFidelity:
             keep = np.concatenate([np.arange(min(self.n_start, len(y))), rest])
             U, y = U[keep], y[keep]
         table = pd.DataFrame(self.box.from_unit(U), columns=list(self.box.names))
-        lo, delta = float(np.min(self.y)), 0.1 * (float(np.median(self.y)) - float(np.min(self.y)))
+        lo, delta = log_shift(self.y)
         self.warp_params = (lo, delta) if self.log_warp and delta > 0 else None
         table[CHEAP] = self.warp(y)
         with warnings.catch_warnings():
@@ -147,6 +147,14 @@ class CheapFidelity:
         self._theta = gp.theta.numpy()
         self._gp, self._gp_n, self._gp_warp = gp, len(self.y), self.log_warp
         return gp
+
+
+def log_shift(y) -> tuple[float, float]:
+    """``(lo, delta)`` of the output warping ``z = log(y - lo + delta)``: ``lo`` the smallest
+    value, ``delta`` 10% of median - smallest (``SurrogateSampler._warp`` and the cheap GP)."""
+    y = np.asarray(y, float)
+    lo = float(y.min())
+    return lo, 0.1 * (float(np.median(y)) - lo)
 
 
 def calibrate(g: np.ndarray, y: np.ndarray, prior_weight: float = 2.0) -> tuple[float, float]:

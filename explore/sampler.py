@@ -58,6 +58,7 @@ from surrogates import (
 )
 from surrogates.gek import GradientGP
 
+from .fidelity import log_shift
 from .space import as_distributions, is_numeric, numeric_box
 
 __all__ = ["SurrogateSampler", "constraints_of"]
@@ -545,8 +546,7 @@ class SurrogateSampler(BaseSampler):
         if feas.sum() < 3:
             return table
         y = table.loc[feas, TARGET].to_numpy()
-        lo = float(y.min())
-        delta = 0.1 * (float(np.median(y)) - lo)
+        lo, delta = log_shift(y)
         if not delta > 0:
             return table
         grads = _has_gradients(table.loc[feas], box)
