@@ -71,6 +71,10 @@ def wait_for(cond, timeout_s, what):
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
+def worker_logs(root) -> str:
+    return "".join(p.read_text() for p in (root / "logs").glob("worker-*.log"))
+
+
 def completed(study):
     return {t.number: t for t in study.get_trials(deepcopy=False)
             if t.state == TrialState.COMPLETE}
@@ -211,7 +215,14 @@ def test_database_restart_while_workers_run(tmp_path, pg_server, pg_url):
     try:
         wait_for(lambda: len(completed(study_of(root, pg_url))) >= 2, 600, "two solves")
         before = {n: (t.params, t.value) for n, t in completed(study_of(root, pg_url)).items()}
-        pg_server.restart(down_s=8.0)
+        # down until a worker has met the outage (a fixed 8 s could fall inside solves that
+        # touch no storage: seen once in CI), then up again
+        pg_server.stop()
+        try:
+            wait_for(lambda: "storage unreachable" in worker_logs(root), 300,
+                     "a worker to meet the outage")
+        finally:
+            pg_server.start()
         _, err = proc.communicate(timeout=900)
     finally:
         if proc.poll() is None:
@@ -220,8 +231,7 @@ def test_database_restart_while_workers_run(tmp_path, pg_server, pg_url):
     study = check_campaign(root, pg_url, 8)
     for n, (params, value) in before.items():
         assert (study.trials[n].params, study.trials[n].value) == (params, value)
-    logs = "".join(p.read_text() for p in (root / "logs").glob("worker-*.log"))
-    assert "storage unreachable" in logs  # the workers did meet the outage
+    assert "storage unreachable" in worker_logs(root)  # the workers did meet the outage
 
 
 def test_database_down_too_long_stops_the_worker_cleanly(tmp_path, pg_server, pg_url):
