@@ -108,6 +108,23 @@ def _has_gradients(rows: pd.DataFrame, box: DesignBox) -> bool:
         rows[cols].notna().all().all())
 
 
+def _clearly_better(ensemble, gp) -> bool:
+    """The ensemble's out-of-bag squared errors are below the GP's leave-one-out ones on the
+    same rows by more than two standard errors of the mean paired difference.
+
+    The burden of proof is on the ensemble: on a few value-only points the GP and its Optuna
+    GP-EI proposals are the better default, and a lower RMSE on 10-20 held-out rows is often
+    noise. Measured on Branin (seed 2, 40 evaluations): the ensemble won the unpaired
+    comparison at 20 results (out-of-bag RMSE 0.76 against leave-one-out 0.86) and its
+    proposals then found nothing better in the remaining 20, at regret 1.1e-2."""
+    idx, r_e = getattr(ensemble, "oob_residuals", (np.zeros(0, int), np.zeros(0)))
+    r_g = gp.loo_residuals()
+    if len(idx) < 2 or idx.max() >= len(r_g):
+        return False
+    diff = r_e**2 - r_g[idx] ** 2
+    return float(diff.mean()) + 2.0 * float(diff.std(ddof=1)) / math.sqrt(len(diff)) < 0.0
+
+
 def _gp_log_density(U: np.ndarray, y: np.ndarray) -> float:
     """Log marginal likelihood of ``y`` (not standardised) under a GP fitted to it: ARD
     Matern-5/2 plus white noise on standardised values, with the standardisation's Jacobian
@@ -317,10 +334,28 @@ class SurrogateSampler(BaseSampler):
         if not params or not all(n in params for n in box.names):
             return None
         x = np.array([[params[n] for n in box.names]], dtype=float)
+        if self._repeats_a_design(study, trial, box, box.to_unit(x)[0]):
+            # The GP-EI's optimiser returned a design already evaluated (or running): on a
+            # deterministic objective a wasted evaluation. Seen on Branin (seed 7, log scale):
+            # the same box-edge design 9 times in 40 evaluations. The sampler's own acquisition
+            # on the same model proposes instead; EI is ~0 at a design the GP has seen.
+            study._storage.set_trial_system_attr(trial._trial_id, "chicane:gp_repeat", True)
+            return None
         self._record(study, trial, how,
                      self._unwarp(float(model.predict_unit(box.to_unit(x))[0][0])))
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         return params
+
+    @staticmethod
+    def _repeats_a_design(study, trial, box, u, tol: float = 1e-6) -> bool:
+        """``u`` (unit box) is within ``tol`` of an evaluated or running design."""
+        seen = [[t.params[n] for n in box.names] for t in study.get_trials(
+            deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING))
+            if t.number != trial.number and all(n in t.params for n in box.names)]
+        if not seen:
+            return False
+        U = box.to_unit(np.array(seen, dtype=float))
+        return bool(np.sqrt(((U - u) ** 2).sum(1)).min() < tol)
 
     def _shadow_study(self, study, trial, box):
         """A throwaway in-memory study for Optuna's GP: feasible results on the scale
@@ -535,7 +570,11 @@ class SurrogateSampler(BaseSampler):
         With values only (``warp="auto"``) it is chosen by the marginal likelihood of the
         observed y under a GP on each scale (ARD Matern-5/2 on standardised values, the
         log-likelihood of the warped model including its Jacobian sum log dz/dy), re-decided
-        every ``full_retrain_every`` results. It matters, both ways (Optuna 5.1 GP-EI, 10
+        every ``full_retrain_every`` results, among the identity and delta = 1%, 10% and
+        100% of (median - min) (a larger delta is closer to the identity near the minimum).
+        The fixed 10% alone was measured to slow the refinement on Branin (values only, 10
+        seeds, 40 evaluations; seed 7 stayed at regret 0.07-0.08 on a box edge, 3.4e-4 with
+        the choice of delta, which picked 100% there). It matters, both ways (Optuna 5.1 GP-EI, 10
         seeds, 40 evaluations, median regret, identity -> log): rotated 8-D quadratic
         718 -> 415, Styblinski-Tang 6-D 67 -> 31, but Hartmann-6 0.02 -> 0.42 (the
         warping's greed keeps it in a local basin). The likelihood picks the log scale on
@@ -550,8 +589,11 @@ class SurrogateSampler(BaseSampler):
         if not delta > 0:
             return table
         grads = _has_gradients(table.loc[feas], box)
-        if not self._use_log_warp(table.loc[feas, list(box.names)], y, lo, delta, box, grads):
+        factor = self._log_warp_factor(table.loc[feas, list(box.names)], y, lo, delta, box,
+                                       grads)
+        if factor is None:
             return table
+        delta *= factor
         out = table.copy()
         shifted = y - lo + delta
         out.loc[feas, TARGET] = np.log(shifted)
@@ -562,11 +604,12 @@ class SurrogateSampler(BaseSampler):
         self._warp_params = (lo, delta)
         return out
 
-    def _use_log_warp(self, X, y, lo, delta, box, grads) -> bool:
+    def _log_warp_factor(self, X, y, lo, delta, box, grads) -> float | None:
+        """The multiple of ``delta`` of the log warping, or None for the identity."""
         if self.warp != "auto":
-            return self.warp == "log"
+            return 1.0 if self.warp == "log" else None
         if grads:
-            return True
+            return 1.0
         cached = self._cache.get("warp")
         if cached is not None and cached[0] == box and len(y) < cached[1] + self.full_retrain_every:
             return cached[2]
@@ -574,12 +617,15 @@ class SurrogateSampler(BaseSampler):
         if len(y) > 200:  # the choice needs the shape, not every point
             keep = np.random.default_rng(len(y)).choice(len(y), 200, replace=False)
             U, y = U[keep], y[keep]
-        shifted = y - lo + delta
-        use = _gp_log_density(U, np.log(shifted)) - float(np.log(shifted).sum()) > \
-            _gp_log_density(U, y)
-        self._cache["warp"] = (box, n, bool(use))
-        self.last_warp = "log" if use else "none"
-        return bool(use)
+        best, choice = _gp_log_density(U, y), None
+        for factor in (0.1, 1.0, 10.0):
+            shifted = y - lo + factor * delta
+            ll = _gp_log_density(U, np.log(shifted)) - float(np.log(shifted).sum())
+            if ll > best:
+                best, choice = ll, factor
+        self._cache["warp"] = (box, n, choice)
+        self.last_warp = "none" if choice is None else f"log{choice:g}"
+        return choice
 
     def _unwarp(self, z: float) -> float:
         if self._warp_params is None:
@@ -679,7 +725,8 @@ class SurrogateSampler(BaseSampler):
                 need = 3 if grads else 10  # with gradients each row carries d + 1 data
                 e_err = meta.get("oob_rmse", np.inf) if meta.get("oob_n", 0) >= need else np.inf
                 g_err = fitted["gp"].loo_rmse()
-                state["kind"] = "ensemble" if e_err < g_err else "gp"
+                state["kind"] = "ensemble" if e_err < g_err and _clearly_better(
+                    fitted["ensemble"], fitted["gp"]) else "gp"
                 self.last_model_errors = {"ensemble_oob_rmse": e_err, "gp_loo_rmse": g_err}
             else:
                 state["kind"] = next(iter(fitted))

@@ -61,14 +61,17 @@ class GaussianProcessSurrogate(Surrogate):
     def loo_rmse(self) -> float:
         """Leave-one-out RMSE in closed form (Rasmussen & Williams 2006, eq. 5.12) at the
         fitted hyperparameters: residual_i = [K^-1 y]_i / [K^-1]_ii."""
+        return float(np.sqrt(np.mean(self.loo_residuals() ** 2)))
+
+    def loo_residuals(self) -> np.ndarray:
+        """The leave-one-out residuals of :meth:`loo_rmse`, one per training row."""
         self._check_fitted()
         from scipy.linalg import cho_solve
 
         L = self.model.L_
         Kinv = cho_solve((L, True), np.eye(L.shape[0]))
         alpha = np.asarray(self.model.alpha_).ravel()
-        resid = alpha / np.diag(Kinv) * float(np.ravel(self.model._y_train_std)[0])
-        return float(np.sqrt(np.mean(resid**2)))
+        return alpha / np.diag(Kinv) * float(np.ravel(self.model._y_train_std)[0])
 
     def _state(self):
         """The training table and the fitted kernel's log-hyperparameters: enough to rebuild

@@ -102,6 +102,7 @@ class DeepEnsemble(Surrogate):
         resid, spread = y[have] - oob, spread[have]
         self.metadata["oob_rmse"] = float(np.sqrt(np.mean(resid**2)))
         self.metadata["oob_n"] = int(have.sum())
+        self.oob_residuals = (np.flatnonzero(have), resid)  # rows of the table, residuals
         # Variance scaling: the factor that makes the mean squared standardised out-of-bag
         # residual equal to one. Measured against 2000 held-out points on the OTL, borehole,
         # wing-weight and a 6-D quadratic-sine function (100 samples, 2 seeds each) it gave 85-96%

@@ -242,3 +242,75 @@ def test_infeasible_and_failed_designs_train_the_classifier():
     late = study.trials[12:]
     random_share = 1 - 1.5**2 / 8
     assert sum(explore.is_feasible(t) for t in late) > random_share * len(late)
+
+
+def test_ensemble_must_beat_the_gp_clearly_on_the_same_rows():
+    """The values-only model choice: the ensemble replaces the GP only when its out-of-bag
+    squared errors are below the GP's leave-one-out ones on the same rows by more than two
+    standard errors. A lower RMSE within noise keeps the GP."""
+    from types import SimpleNamespace
+
+    from explore.sampler import _clearly_better
+
+    r = np.random.default_rng(0)
+    r_gp = r.standard_normal(40)
+    r_gp[1::2] *= 2.0  # the GP's worst rows are not among the ensemble's out-of-bag ones
+    gp = SimpleNamespace(loo_residuals=lambda: r_gp)
+    rows = np.arange(0, 40, 2)  # the ensemble's out-of-bag rows: every other one
+    half = SimpleNamespace(oob_residuals=(rows, 0.5 * r_gp[rows]))
+    noisy = r_gp[rows] * (1.0 + 0.3 * r.standard_normal(len(rows)))
+    close = SimpleNamespace(oob_residuals=(rows, noisy))
+    # the unpaired comparison would take the ensemble; on the same rows it is no better
+    assert np.sqrt(np.mean(noisy**2)) < np.sqrt(np.mean(r_gp**2))
+    assert _clearly_better(half, gp)
+    assert not _clearly_better(close, gp)
+    assert not _clearly_better(SimpleNamespace(), gp)  # no out-of-bag rows: keep the GP
+
+
+def test_output_warping_is_chosen_by_the_likelihood():
+    """Values only, the output scale is the one with the highest marginal likelihood (with the
+    Jacobian of the warping): for y = exp(4 sum x) the log scale (on which y is linear), for a
+    linear y the identity (the log would bend it). Both are clear-cut on 30 random points."""
+    import pandas as pd
+
+    from explore.fidelity import log_shift
+    from explore.sampler import SurrogateSampler
+    from surrogates import DesignBox
+
+    box = DesignBox([("a", 0.0, 1.0), ("b", 0.0, 1.0), ("c", 0.0, 1.0)])
+    U = np.random.default_rng(0).random((30, 3))
+    X = pd.DataFrame(U, columns=list("abc"))
+    for y, log in ((np.exp(4 * U.sum(1)), True), (U @ [1.0, 2.0, 3.0], False)):
+        lo, delta = log_shift(y)
+        factor = SurrogateSampler(seed=0)._log_warp_factor(X, y, lo, delta, box, False)
+        assert (factor is not None) == log, factor
+        # with gradients, or fixed by the user, there is no choice
+        assert SurrogateSampler(seed=0)._log_warp_factor(X, y, lo, delta, box, True) == 1.0
+        assert SurrogateSampler(seed=0, warp="none")._log_warp_factor(
+            X, y, lo, delta, box, False) is None
+
+
+def test_a_gp_proposal_that_repeats_an_evaluated_design_is_replaced(monkeypatch):
+    """When Optuna's GP-EI returns a design already evaluated (a wasted evaluation on a
+    deterministic objective), the sampler's own acquisition proposes instead, away from it,
+    and the trial records the repeat."""
+    dists = explore.as_distributions(SPACE)
+    smp = explore.SurrogateSampler(dists, seed=0, n_startup_trials=5)
+    study = optuna.create_study(sampler=smp)
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        p = {"a": rng.uniform(-1, 1), "b": rng.uniform(-1, 1),
+             "c": float(np.exp(rng.uniform(np.log(0.1), np.log(2.0))))}
+        study.add_trial(optuna.trial.create_trial(params=p, distributions=dists,
+                                                  value=quad(p)[0]))
+    old = dict(study.trials[3].params)
+    for gp in (smp._fallback, smp._fallback_log):
+        monkeypatch.setattr(gp, "sample_relative", lambda *a, **k: dict(old))
+    trial = study.ask(dists)
+    attrs = study._storage.get_trial_system_attrs(trial._trial_id)
+    assert attrs.get("chicane:gp_repeat") is True
+    assert attrs["chicane:proposal"].startswith("surrogate")
+    box = explore.space.numeric_box(dists)
+    u_new = box.to_unit(np.array([[trial.params[n] for n in box.names]]))[0]
+    u_old = box.to_unit(np.array([[old[n] for n in box.names]]))[0]
+    assert np.linalg.norm(u_new - u_old) > 1e-3

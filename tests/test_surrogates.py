@@ -363,3 +363,24 @@ def test_gek_likelihood_gradient_equals_autograd_through_the_cholesky_factor():
     alpha = torch.cholesky_solve(y, L)
     (0.5 * (torch.cholesky_inverse(L) - alpha @ alpha.T) * K).sum().backward()
     assert torch.allclose(ours.grad, ref.grad, rtol=1e-9, atol=1e-9 * float(ref.grad.abs().max()))
+
+
+def test_gp_leave_one_out_residuals_equal_refits_without_each_row():
+    """The closed-form LOO residuals (R&W eq. 5.12) against a second derivation: at the fitted
+    kernel, condition on every row but i and predict row i (numpy solves, on the model's own
+    standardisation). Agreement to 1e-6 of the value scale: both are exact, up to the
+    conditioning of a 30-point kernel matrix with a fitted noise term."""
+    box, df = table("otl", 30, seed=1)
+    gp = S.GaussianProcessSurrogate(box, target="y").fit(df)
+    res = gp.loo_residuals()
+    U, y = gp._train
+    kern = gp.model.kernel_
+    mean = float(np.ravel(gp.model._y_train_mean)[0])
+    sd = float(np.ravel(gp.model._y_train_std)[0])
+    z = (y - mean) / sd
+    K = kern(U)
+    for i in range(len(y)):
+        keep = np.arange(len(y)) != i
+        pred = K[i, keep] @ np.linalg.solve(K[np.ix_(keep, keep)], z[keep])
+        assert res[i] == pytest.approx((z[i] - pred) * sd, abs=1e-6 * np.ptp(y))
+    assert gp.loo_rmse() == pytest.approx(float(np.sqrt(np.mean(res**2))))
