@@ -570,16 +570,15 @@ class SurrogateSampler(BaseSampler):
         With values only (``warp="auto"``) it is chosen by the marginal likelihood of the
         observed y under a GP on each scale (ARD Matern-5/2 on standardised values, the
         log-likelihood of the warped model including its Jacobian sum log dz/dy), re-decided
-        every ``full_retrain_every`` results, among the identity and delta = 1%, 10% and
-        100% of (median - min) (a larger delta is closer to the identity near the minimum).
-        The fixed 10% alone was measured to slow the refinement on Branin (values only, 10
-        seeds, 40 evaluations; seed 7 stayed at regret 0.07-0.08 on a box edge, 3.4e-4 with
-        the choice of delta, which picked 100% there). It matters, both ways (Optuna 5.1 GP-EI, 10
+        every ``full_retrain_every`` results. It matters, both ways (Optuna 5.1 GP-EI, 10
         seeds, 40 evaluations, median regret, identity -> log): rotated 8-D quadratic
         718 -> 415, Styblinski-Tang 6-D 67 -> 31, but Hartmann-6 0.02 -> 0.42 (the
         warping's greed keeps it in a local basin). The likelihood picks the log scale on
         the quadratic (8 of 10 random 15- and 30-point designs) and never on Hartmann-6
-        (0 of 10). ``warp="log"`` or ``"none"`` fix the choice."""
+        (0 of 10). ``warp="log"`` or ``"none"`` fix the choice. Choosing delta by the same
+        likelihood (1%, 10% or 100% of median - min) was tried and dropped: it picked 100% on
+        Styblinski-Tang, whose median regret after 40 evaluations went from 45 to 56 (10
+        seeds), and on Branin the repeat guard of :meth:`_gp_proposal` alone was enough."""
         self._warp_params = None
         feas = table["feasible"].to_numpy(bool) if len(table) else np.zeros(0, bool)
         if feas.sum() < 3:
@@ -589,11 +588,8 @@ class SurrogateSampler(BaseSampler):
         if not delta > 0:
             return table
         grads = _has_gradients(table.loc[feas], box)
-        factor = self._log_warp_factor(table.loc[feas, list(box.names)], y, lo, delta, box,
-                                       grads)
-        if factor is None:
+        if not self._use_log_warp(table.loc[feas, list(box.names)], y, lo, delta, box, grads):
             return table
-        delta *= factor
         out = table.copy()
         shifted = y - lo + delta
         out.loc[feas, TARGET] = np.log(shifted)
@@ -604,12 +600,11 @@ class SurrogateSampler(BaseSampler):
         self._warp_params = (lo, delta)
         return out
 
-    def _log_warp_factor(self, X, y, lo, delta, box, grads) -> float | None:
-        """The multiple of ``delta`` of the log warping, or None for the identity."""
+    def _use_log_warp(self, X, y, lo, delta, box, grads) -> bool:
         if self.warp != "auto":
-            return 1.0 if self.warp == "log" else None
+            return self.warp == "log"
         if grads:
-            return 1.0
+            return True
         cached = self._cache.get("warp")
         if cached is not None and cached[0] == box and len(y) < cached[1] + self.full_retrain_every:
             return cached[2]
@@ -617,15 +612,12 @@ class SurrogateSampler(BaseSampler):
         if len(y) > 200:  # the choice needs the shape, not every point
             keep = np.random.default_rng(len(y)).choice(len(y), 200, replace=False)
             U, y = U[keep], y[keep]
-        best, choice = _gp_log_density(U, y), None
-        for factor in (0.1, 1.0, 10.0):
-            shifted = y - lo + factor * delta
-            ll = _gp_log_density(U, np.log(shifted)) - float(np.log(shifted).sum())
-            if ll > best:
-                best, choice = ll, factor
-        self._cache["warp"] = (box, n, choice)
-        self.last_warp = "none" if choice is None else f"log{choice:g}"
-        return choice
+        shifted = y - lo + delta
+        use = _gp_log_density(U, np.log(shifted)) - float(np.log(shifted).sum()) > \
+            _gp_log_density(U, y)
+        self._cache["warp"] = (box, n, bool(use))
+        self.last_warp = "log" if use else "none"
+        return bool(use)
 
     def _unwarp(self, z: float) -> float:
         if self._warp_params is None:

@@ -282,12 +282,11 @@ def test_output_warping_is_chosen_by_the_likelihood():
     X = pd.DataFrame(U, columns=list("abc"))
     for y, log in ((np.exp(4 * U.sum(1)), True), (U @ [1.0, 2.0, 3.0], False)):
         lo, delta = log_shift(y)
-        factor = SurrogateSampler(seed=0)._log_warp_factor(X, y, lo, delta, box, False)
-        assert (factor is not None) == log, factor
+        assert SurrogateSampler(seed=0)._use_log_warp(X, y, lo, delta, box, False) == log
         # with gradients, or fixed by the user, there is no choice
-        assert SurrogateSampler(seed=0)._log_warp_factor(X, y, lo, delta, box, True) == 1.0
-        assert SurrogateSampler(seed=0, warp="none")._log_warp_factor(
-            X, y, lo, delta, box, False) is None
+        assert SurrogateSampler(seed=0)._use_log_warp(X, y, lo, delta, box, True)
+        assert not SurrogateSampler(seed=0, warp="none")._use_log_warp(X, y, lo, delta, box,
+                                                                       False)
 
 
 def test_a_gp_proposal_that_repeats_an_evaluated_design_is_replaced(monkeypatch):
