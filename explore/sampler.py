@@ -22,7 +22,9 @@ wins, the proposal is also Optuna's GP-EI (``chicane:proposal = "gp"``), run on 
 study that holds the results on the sampler's output scale (see ``SurrogateSampler._warp``): on
 value-only problems with few points a GP is the better model, and Optuna's acquisition optimiser is
 better tuned than a second copy here (measured on Hartmann6: this module's own GP-EI stalled in the
-local minimum at regret 0.12 where Optuna's reached 0.003 after 50 evaluations).
+local minimum at regret 0.12 where Optuna's reached 0.003 after 50 evaluations). The ensemble
+replaces the GP only when it is clearly better on the same held-out rows, and a GP-EI proposal
+that repeats an evaluated design is replaced by the sampler's own (``chicane:gp_repeat``).
 
 With a cheap fidelity of the objective (``low_fidelity``, e.g. the QSS lap of the 14-DOF one) the
 proposals are made on the cheap GP as the prior mean of the costly objective
