@@ -269,8 +269,8 @@ def test_ensemble_must_beat_the_gp_clearly_on_the_same_rows():
 
 def test_output_warping_is_chosen_by_the_likelihood():
     """Values only, the output scale is the one with the highest marginal likelihood (with the
-    Jacobian of the warping): for y = exp(4 sum x) the log scale (on which y is linear), for a
-    linear y the identity (the log would bend it). Both are clear-cut on 30 random points."""
+    Jacobian of the warping): for y = exp(4 sum x) the log scale (on which y is nearly linear),
+    for a linear y the identity (the log would bend it). Both clear-cut on 30 random points."""
     import pandas as pd
 
     from explore.fidelity import log_shift

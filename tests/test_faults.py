@@ -216,7 +216,7 @@ def test_database_restart_while_workers_run(tmp_path, pg_server, pg_url):
         wait_for(lambda: len(completed(study_of(root, pg_url))) >= 2, 600, "two solves")
         before = {n: (t.params, t.value) for n, t in completed(study_of(root, pg_url)).items()}
         # down until a worker has met the outage (a fixed 8 s could fall inside solves that
-        # touch no storage: seen once in CI), then up again
+        # touch no storage: seen in 1 of 4 runs), then up again
         pg_server.stop()
         try:
             wait_for(lambda: "storage unreachable" in worker_logs(root), 300,
