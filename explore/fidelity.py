@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from surrogates import DesignBox
+from surrogates import DesignBox, gradient_column
 from surrogates.gek import GradientGP
 
 from .errors import ExploreError
@@ -40,13 +40,18 @@ __all__ = ["CheapFidelity", "PriorMeanModel", "calibrate", "log_shift"]
 log = logging.getLogger("chicane.explore")
 CHEAP = "cheap"
 MAX_POINTS = 800  # cheap values the cheap GP conditions on, at most
+GEK_POINTS = 120  # cheap values with gradients, at most (120 (d + 1) data in d dimensions)
 
 
 class CheapFidelity:
     """Cheap evaluations of the objective on the unit box, and the GP fitted to them.
 
     ``fn(params) -> float`` is the cheap fidelity (a non-finite value or an exception: no value
-    at that design; the first exception is logged). ``n_start`` random designs are evaluated
+    at that design; the first exception is logged). It may also return ``(value, gradient)``
+    with ``gradient`` a mapping of ``d value / d name`` in physical units (a coarse-mesh solve
+    has them at no extra cost); when every stored value has one, the cheap GP is
+    gradient-enhanced (:class:`surrogates.gek.GradientGP`), so that a few costly cheap
+    evaluations in 8 dimensions give a usable model. ``n_start`` random designs are evaluated
     before the first costly proposal, drawn from a stream keyed by ``entropy`` (so that every
     worker of a campaign evaluates the same ones). Every evaluation is counted, with its time.
     """
@@ -61,6 +66,7 @@ class CheapFidelity:
         self.entropy, self.seed = int(entropy), int(seed)
         self.U: list[np.ndarray] = []
         self.y: list[float] = []
+        self.G: list[np.ndarray | None] = []  # gradients in physical units, or None
         self._known: dict[tuple, float] = {}
         self.n_evals = 0
         self.n_failed = 0
@@ -68,6 +74,7 @@ class CheapFidelity:
         self._gp = None
         self._gp_n = -1
         self._gp_warp = None
+        self._gp_grads = None
         self._theta = None
         self._warned = False
         self.log_warp = False
@@ -84,8 +91,15 @@ class CheapFidelity:
             k = self._key(u)
             if k not in self._known:
                 t0 = time.perf_counter()
+                g = None
                 try:
-                    v = float(self.fn(to_params(u)))
+                    v = self.fn(to_params(u))
+                    if isinstance(v, tuple):
+                        v, grad = v
+                        if grad is not None:
+                            g = np.array([float(grad[n]) for n in self.box.names])
+                            g = g if np.all(np.isfinite(g)) else None
+                    v = float(v)
                 except Exception as exc:  # a cheap model that fails at a design: no value there
                     if not self._warned:
                         log.warning("cheap fidelity %s failed at %s: %s", self.name,
@@ -100,6 +114,7 @@ class CheapFidelity:
                 else:
                     self.U.append(np.array(u, float))
                     self.y.append(v)
+                    self.G.append(g)
                 self._known[k] = v
             out.append(self._known[k])
         return np.array(out)
@@ -125,27 +140,43 @@ class CheapFidelity:
         lo, delta = self.warp_params
         return np.log(np.maximum(v - lo + delta, 1e-300))
 
+    @property
+    def has_gradients(self) -> bool:
+        """Every stored cheap value carries its gradient."""
+        return bool(self.G) and all(g is not None for g in self.G)
+
     def model(self) -> GradientGP:
         """The GP on the (warped) cheap values, refitted when they grew (warm-started after
-        the first)."""
+        the first); gradient-enhanced when every value has its gradient (at most
+        ``GEK_POINTS`` points then: the start design and the best of the rest)."""
+        grads = self.has_gradients
         if self._gp is not None and self._gp_n == len(self.y) and self._gp_warp == self.log_warp:
             return self._gp
         U, y = np.array(self.U), np.array(self.y)
-        if len(y) > MAX_POINTS:  # the start design and the best of the rest
-            rest = self.n_start + np.argsort(y[self.n_start:])[:MAX_POINTS - self.n_start]
-            keep = np.concatenate([np.arange(min(self.n_start, len(y))), rest])
+        G = np.array(self.G, float) if grads else None
+        cap = GEK_POINTS if grads else MAX_POINTS
+        if len(y) > cap:  # the start design and the best of the rest
+            n0 = min(self.n_start, cap // 2)
+            rest = n0 + np.argsort(y[n0:])[:cap - n0]
+            keep = np.concatenate([np.arange(n0), rest])
             U, y = U[keep], y[keep]
-        table = pd.DataFrame(self.box.from_unit(U), columns=list(self.box.names))
+            G = G[keep] if grads else None
+        names = list(self.box.names)
+        table = pd.DataFrame(self.box.from_unit(U), columns=names)
         lo, delta = log_shift(self.y)
         self.warp_params = (lo, delta) if self.log_warp and delta > 0 else None
         table[CHEAP] = self.warp(y)
+        if grads:  # d log(v - lo + delta) = dv / (v - lo + delta)
+            scale = 1.0 / (y - lo + delta) if self.warp_params is not None else np.ones(len(y))
+            for j, n in enumerate(names):
+                table[gradient_column(CHEAP, n)] = G[:, j] * scale
+        same = self._gp_warp == self.log_warp and self._gp_grads == grads
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            gp = GradientGP(self.box, target=CHEAP, gradients=False, seed=self.seed,
-                            init=self._theta if self._gp_warp == self.log_warp else None,
-                            steps=80).fit(table)
+            gp = GradientGP(self.box, target=CHEAP, gradients=grads, seed=self.seed,
+                            init=self._theta if same else None, steps=80).fit(table)
         self._theta = gp.theta.numpy()
-        self._gp, self._gp_n, self._gp_warp = gp, len(self.y), self.log_warp
+        self._gp, self._gp_n, self._gp_warp, self._gp_grads = gp, len(self.y), self.log_warp, grads
         return gp
 
 

@@ -76,6 +76,33 @@ def test_prior_mean_model_adds_its_parts_in_numpy_and_torch():
     assert np.allclose(tm.numpy(), mu, atol=1e-10) and np.allclose(ts.numpy(), sd, atol=1e-10)
 
 
+def test_a_cheap_value_screens_a_proposal_only_when_it_moves_the_costly_prediction():
+    """The screening rule: a proposal is made again when its cheap value moves the costly
+    prediction, b |q - g(u)|, by more than three costly standard deviations (known answers on
+    a model with a constant residual: sd^2 = r_sd^2 + b^2 sg^2)."""
+    import pandas as pd
+
+    from explore.sampler import cheap_value_moves
+    from surrogates import DesignBox
+    from surrogates.gek import GradientGP
+
+    box = DesignBox.from_bounds({"u": (0.0, 1.0), "v": (0.0, 1.0)})
+    X = np.random.default_rng(1).random((15, 2))
+    g = GradientGP(box, target="y", gradients=False).fit(
+        pd.DataFrame({"u": X[:, 0], "v": X[:, 1], "y": X[:, 0] + X[:, 1] ** 2}))
+    u = np.array([0.4, 0.6])
+    mg, sg = (float(a[0]) for a in g.predict_unit(u[None]))
+    for b, r_sd in ((1.0, 0.05), (0.5, 0.2), (2.0, 0.01)):
+        m = PriorMeanModel(g, a=0.3, b=b, residual=None, r_sd=r_sd)
+        band = 3.0 * math.sqrt(r_sd**2 + (b * sg) ** 2) / b
+        assert not cheap_value_moves(m, u, mg + 0.99 * band)
+        assert not cheap_value_moves(m, u, mg - 0.99 * band)
+        assert cheap_value_moves(m, u, mg + 1.01 * band)
+        assert cheap_value_moves(m, u, mg - 1.01 * band)
+    # no prior (b = 0): a cheap value cannot move anything
+    assert not cheap_value_moves(PriorMeanModel(g, 0.0, 0.0, None, 0.0, 0.1), u, mg + 1e6)
+
+
 def test_first_costly_design_is_the_cheap_models_best():
     """With an exact affine cheap model the first costly design (no costly result yet) is the
     cheap GP's minimiser: a GP on 40 random values of a 3-D quadratic locates the minimum to a
@@ -106,6 +133,57 @@ def test_shifted_cheap_model_with_gradients_reaches_the_costly_optimum():
                              SurrogateSampler(SPACE, seed=0, low_fidelity=shifted_cheap))
     assert study.best_value - 2.0 < 1e-3, study.best_value
     assert {t.system_attrs["chicane:proposal"] for t in study.trials} == {"multi-fidelity"}
+
+
+def affine_cheap_with_gradient(p):
+    v, g = costly_with_gradient(p)
+    return 0.5 * v + 7.0, {k: 0.5 * x for k, x in g.items()}
+
+
+@pytest.mark.parametrize("log_warp", [False, True])
+def test_a_cheap_fidelity_with_gradients_gives_a_gradient_enhanced_cheap_model(log_warp):
+    """A cheap fidelity that returns ``(value, gradient)`` (the coarse-mesh solve) gives a
+    gradient-enhanced cheap GP: its posterior mean's gradient at the start designs equals the
+    given gradient (the GEK conditions on it; on the log scale, by the chain rule
+    dv / (v - lo + delta)), to 2% of the gradients' scale (the fit's small noise term)."""
+    from explore.fidelity import CheapFidelity
+    from surrogates import DesignBox
+
+    box = DesignBox.from_bounds(SPACE)
+    names = list(SPACE)
+
+    def to_params(u):
+        return dict(zip(names, box.from_unit(np.atleast_2d(u))[0].tolist(), strict=True))
+
+    cheap = CheapFidelity(affine_cheap_with_gradient, box, n_start=6, entropy=0)
+    cheap.log_warp = log_warp
+    cheap.start(to_params)
+    gp = cheap.model()
+    assert cheap.has_gradients and gp.metadata["used_gradients"]
+    X = box.from_unit(np.array(cheap.U))
+    G = np.array(cheap.G)
+    if log_warp:
+        lo, delta = cheap.warp_params
+        G = G / (np.array(cheap.y) - lo + delta)[:, None]
+    assert np.abs(gp.gradient(X) - G).max() < 0.02 * np.abs(G).max()
+    # a value-only one in the same store is a plain GP
+    plain = CheapFidelity(affine_cheap, box, n_start=6, entropy=0)
+    plain.start(to_params)
+    assert not plain.has_gradients and not plain.model().metadata["used_gradients"]
+
+
+def test_with_cheap_gradients_six_cheap_values_locate_the_optimum():
+    """Six cheap start designs in 3-D: with the cheap gradients (24 data) the first costly
+    design lies within 0.15 of the optimum (unit box, median of 5 seeds; measured 0.11), where
+    the same six values alone leave it ~0.4 away (measured median 0.39)."""
+    dist = []
+    for seed in range(5):
+        smp = explore.SurrogateSampler(SPACE, seed=seed, low_fidelity=affine_cheap_with_gradient,
+                                       low_fidelity_start=6, low_fidelity_local=0)
+        trial = optuna.create_study(sampler=smp).ask(explore.as_distributions(SPACE))
+        x = np.array([trial.params[n] for n in SPACE])
+        dist.append(float(np.linalg.norm((x - OPT) / 2.0)))
+    assert float(np.median(dist)) < 0.15, dist
 
 
 def test_cheap_failures_are_counted_and_a_cheap_model_that_never_works_is_an_error():
@@ -201,3 +279,26 @@ def test_the_prior_is_used_when_it_explains_the_costly_results_and_not_otherwise
         study = explore.minimize(costly_with_gradient, SPACE, 8, seed=4, sampler=smp)
         assert study.trials[-1].system_attrs["chicane:fidelity"]["prior"] is used
         assert smp.last_calibration[2] == ("prior" if used else "plain")
+
+
+def test_the_warm_started_coarse_lap_equals_a_cold_one(tmp_path):
+    """The coarse fidelity warm-starts each solve from the nearest coarse solve before it; the
+    lap and its gradient must be the cold solve's (the same NLP to IPOPT's tolerance: lap to
+    1e-4 relative, measured 2e-6; gradient to 2% of its largest component)."""
+    from specs import POWERTRAIN, campaign_spec, write_spec
+
+    from campaigns.fidelity import cheap_lap
+    from campaigns.spec import load_spec
+
+    spec = load_spec(write_spec(tmp_path, campaign_spec(
+        "cw", design=POWERTRAIN, sampler="surrogate", fidelities=["coarse", "full"],
+        spacing=10.0)))
+    warm = cheap_lap(spec, "coarse")
+    first = {"base_speed_rpm": 6000.0, "cpsr": 3.0, "gear_ratio": 8.0}
+    second = {"base_speed_rpm": 6300.0, "cpsr": 3.2, "gear_ratio": 8.3}
+    warm(first)
+    lap_w, grad_w = warm(second)
+    lap_c, grad_c = cheap_lap(spec, "coarse")(second)
+    assert lap_w == pytest.approx(lap_c, rel=1e-4)
+    gw, gc = (np.array([g[n] for n in POWERTRAIN]) for g in (grad_w, grad_c))
+    assert np.abs(gw - gc).max() <= 0.02 * np.abs(gc).max(), (gw, gc)
