@@ -3,13 +3,17 @@
 * ``"qss"``: the quasi-steady-state lap of :mod:`fullmodel.qss` on the campaign's track and
   vehicle (a point-mass speed profile from the g-g-speed envelope; a fraction of a second);
 * ``"coarse"``: the 14-DOF minimum-lap-time solve on a mesh twice as coarse as the campaign's
-  (same model, track and tolerances; a cold start from the QSS guess, so that its cost does
-  not depend on which designs it saw before).
+  (same model, track and tolerances), warm-started from the nearest coarse solve this process
+  made before (a cold start from the QSS guess for the first and as the retry of a failed
+  one; measured on Norisring, 8 variables: a cold coarse solve took 5-10 s where a warm full
+  one near the optimum took 3-20 s, so the cold start cost most of the screening).
 
 Each returns the lap time [s], or NaN where it has none (a QSS lap that does not close, an
-unsolved coarse problem); the sampler (:class:`explore.SurrogateSampler`, ``low_fidelity``)
-learns the costly lap from it (:mod:`explore.fidelity`). Categorical design variables are not
-allowed with a cheap fidelity (checked by the spec).
+unsolved coarse problem); the coarse one returns its gradient in the design variables too
+(from the same solve), so the cheap GP is gradient-enhanced. The sampler
+(:class:`explore.SurrogateSampler`, ``low_fidelity``) learns the costly lap from it
+(:mod:`explore.fidelity`). Categorical design variables are not allowed with a cheap
+fidelity (checked by the spec).
 """
 
 from __future__ import annotations
@@ -37,14 +41,26 @@ def cheap_lap(spec: CampaignSpec, fidelity: str):
 
         return qss
     if fidelity == "coarse":
+        import numpy as np
+
         from .evaluator import LapTimeEvaluator
 
         evaluator = LapTimeEvaluator(spec, None, warm_start=False)
+        solved: list[tuple[np.ndarray, object]] = []  # (unit design, coarse result)
 
-        def coarse(params: dict) -> float:
+        def coarse(params: dict):
             problem = evaluator.problem_for({}, spacing=2 * spec.spacing)
-            result = problem.solve({k: float(v) for k, v in params.items()})
-            return float(result.lap_time_s) if result.success else math.nan
+            design = {k: float(v) for k, v in params.items()}
+            u = evaluator._unit(design)
+            warm = min(solved, key=lambda s: float(np.linalg.norm(s[0] - u)))[1] \
+                if solved else None
+            result = problem.solve(design, warm_start=warm)
+            if not result.success and warm is not None:  # the retry starts cold
+                result = problem.solve(design)
+            if not result.success:
+                return math.nan
+            solved.append((u, result))
+            return float(result.lap_time_s), (dict(result.gradient) if result.gradient else None)
 
         return coarse
     raise ValueError(f"unknown cheap fidelity {fidelity!r}; expected 'qss' or 'coarse'")

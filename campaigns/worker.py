@@ -145,8 +145,14 @@ def make_campaign_sampler(spec):
 
             cheap = {"low_fidelity": cheap_lap(spec, spec.cheap_fidelity),
                      "low_fidelity_name": spec.cheap_fidelity}
-            if spec.cheap_fidelity == "coarse":  # a coarse solve costs half a full one
-                cheap.update(low_fidelity_start=2 * len(dists), low_fidelity_local=0)
+            if spec.cheap_fidelity == "coarse":
+                # A coarse solve costs a fair part of a full one (measured on Norisring, 8
+                # variables: 0.5-0.7 at random designs, 0.15-0.2 near the optimum), and it
+                # carries the gradient: a start design of ceil(10 d / (d + 1)) solves gives
+                # the cheap GP the 10 d data of the QSS start (values only); no local points.
+                d = len(dists)
+                cheap.update(low_fidelity_start=max(4, math.ceil(10 * d / (d + 1))),
+                             low_fidelity_local=0)
         sampler = make_sampler("surrogate", dists, spec.seed, n_startup_trials=spec.n_startup,
                                model_options=spec.surrogate or None, **cheap)
         sampler.reseed_rng(worker_seed)
