@@ -11,11 +11,13 @@ starting cold for every solve. Reported: median seconds per solve and solves per
 
 ``--part fidelities``: the 8-variable case of the paper's eq. 68 (front and rear motor pairs, rear
 power, l_f) on a real circuit (``--track``, default Norisring, 20 m mesh), one campaign per seed
-with the full fidelity only and with ``fidelities = ["qss", "full"]``, one worker each, the same
-budget. Reported (``--part report``): full solves to the best lap any run found + 0.01 s, and the
-QSS evaluations with their cost in median full solves. Goal (issue 13): the multi-fidelity
-campaign reaches the same best with at most 60% of the full-fidelity campaign's full solves,
-counting the cheap ones at their measured cost.
+with the full fidelity only and with ``fidelities = ["qss", "full"]`` (``--fidelity-runs``
+chooses, ``coarse`` for ``["coarse", "full"]``), one worker each, the same budget. Reported
+(``--part report``): full solves to the best lap any run found + 0.01 s, the cost of getting
+there (full solves plus the cheap seconds in median full solves of the full-fidelity
+campaign, and all solver seconds), and how well the cheap lap predicted the full one.
+Goal (issue 13): the multi-fidelity campaign reaches the same best with at most 60% of the
+full-fidelity campaign's full solves, counting the cheap ones at their measured cost.
 
 Results go to ``bench/results/campaign``; ``--part report`` prints the tables.
 """
@@ -57,8 +59,10 @@ def run_fidelities(args) -> None:
 
     out = OUT / f"fidelities-{args.track}"
     out.mkdir(parents=True, exist_ok=True)
-    for seed in range(args.seeds):
-        for label, fid in (("full", ["full"]), ("qss", ["qss", "full"])):
+    configs = {"full": ["full"], "qss": ["qss", "full"], "coarse": ["coarse", "full"]}
+    for seed in range(args.seed0, args.seed0 + args.seeds):
+        for label in args.fidelity_runs:
+            fid = configs[label]
             name = f"{label}-{seed}"
             if (out / name / "campaign.json").exists():
                 continue
@@ -73,6 +77,12 @@ def run_fidelities(args) -> None:
 
 
 def report_fidelities() -> None:
+    """Per campaign: full solves to the best lap any run found + 0.01 s and their cost. The
+    cost counts the cheap seconds spent up to that solve in median full solves of the
+    full-fidelity campaigns (``full-*``, pooled: a full solve near the optimum, warm-started,
+    is several times cheaper than one at a random design, so a campaign's own median would
+    price the cheap solves by its luck), and, as a second measure, all solver seconds (full
+    solves and cheap ones) up to it."""
     import optuna
 
     from campaigns.fidelity import fidelity_summary
@@ -84,26 +94,41 @@ def report_fidelities() -> None:
         for root in sorted(out.glob("*-*/campaign.json")):
             folder = CampaignFolder.open(root.parent)
             study = optuna.load_study(study_name=folder.spec.name, storage=folder.storage())
+            done = [t for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
+                    if t.state.name in ("COMPLETE", "FAIL")]
+            if not done:  # a campaign still starting has no result yet
+                continue
             vals = [t.value if t.state.name == "COMPLETE" and all(
-                v <= 0 for v in t.constraints.values()) else math.inf
-                for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
-                if t.state.name in ("COMPLETE", "FAIL")]
-            runs[folder.spec.name] = (np.minimum.accumulate(vals), fidelity_summary(study))
+                v <= 0 for v in t.constraints.values()) else math.inf for t in done]
+            recs = [t.system_attrs.get("chicane:fidelity") or {} for t in done]
+            runs[folder.spec.name] = {
+                "best": np.minimum.accumulate(vals), "summary": fidelity_summary(study),
+                "full_s": np.array([float(t.user_attrs.get("solve_time_s", 0.0)) for t in done]),
+                "cheap_s": np.cumsum([float(r.get("seconds", 0.0)) for r in recs]),
+                "cheap_n": np.cumsum([int(r.get("evals", 0)) for r in recs])}
         if not runs:
             continue
-        best = min(float(c.min()) for c, _ in runs.values())
-        print(f"\n{out.name}: best lap any run found {best:.4f} s")
-        print("| run | full solves to best + 0.01 s | best after all | QSS evaluations "
-              "| QSS cost [median full solves] | QSS vs full: R2, Kendall tau |")
-        print("|---|---|---|---|---|---|")
-        for name, (c, fid) in runs.items():
-            hit = np.nonzero(c <= best + 0.01)[0]
-            n = str(int(hit[0]) + 1) if len(hit) else f">{len(c)}"
-            ch = (fid or {}).get("cheap", {})
-            pr = (fid or {}).get("prediction") or {}
-            print(f"| {name} | {n} | {float(c[-1]):.4f} | {ch.get('evaluations', '')} | "
-                  f"{ch.get('full_solve_equivalents', '')} | {pr.get('r2', '')}, "
-                  f"{pr.get('kendall_tau', '')} |")
+        best = min(float(r["best"].min()) for r in runs.values())
+        pooled = [r["full_s"] for n, r in runs.items() if n.startswith("full-")]
+        med = float(np.median(np.concatenate(pooled))) if pooled else math.nan
+        print(f"\n{out.name}: best lap any run found {best:.4f} s; median full solve of the "
+              f"full-fidelity campaigns {med:.1f} s")
+        print("| run | full solves to best + 0.01 s | cheap solves to it | cost [full solves] "
+              "| solver seconds to it | best after all | cheap vs full: R2, Kendall tau |")
+        print("|---|---|---|---|---|---|---|")
+        for name, r in runs.items():
+            hit = np.nonzero(r["best"] <= best + 0.01)[0]
+            pr = (r["summary"] or {}).get("prediction") or {}
+            fit = (f"{pr['r2']:.3f}, {pr['kendall_tau']:.2f}"
+                   if pr.get("r2") is not None and pr.get("kendall_tau") is not None else "")
+            if len(hit):
+                i = int(hit[0])
+                cells = [str(i + 1), str(int(r["cheap_n"][i])),
+                         f"{i + 1 + r['cheap_s'][i] / med:.1f}",
+                         f"{r['full_s'][:i + 1].sum() + r['cheap_s'][i]:.0f}"]
+            else:
+                cells = [f">{len(r['best'])}", "", "", ""]
+            print(f"| {name} | " + " | ".join(cells) + f" | {float(r['best'][-1]):.4f} | {fit} |")
 
 
 def run_samplers(args) -> None:
@@ -231,6 +256,10 @@ if __name__ == "__main__":
     ap.add_argument("--track", default="norisring", help="circuit of the fidelities part")
     ap.add_argument("--samplers", nargs="+", default=["surrogate", "gp", "tpe"])
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seed0", type=int, default=0, help="first seed (parallel runs)")
+    ap.add_argument("--fidelity-runs", nargs="+", default=["full", "qss"],
+                    choices=["full", "qss", "coarse"],
+                    help="fidelities part: which campaigns per seed")
     ap.add_argument("--budget", type=int, default=25)
     ap.add_argument("--n", type=int, default=8, help="designs for the throughput part")
     ap.add_argument("--replay", help="throughput on the designs of this campaign (e.g. gp-0)")
