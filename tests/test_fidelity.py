@@ -266,6 +266,42 @@ def test_a_campaign_screens_with_the_qss_lap_and_reports_each_fidelity(tmp_path)
     assert "<h2>Fidelities</h2>" in page.read_text()
 
 
+@pytest.mark.slow
+def test_a_campaign_screens_with_the_coarse_solve_and_its_gradients(tmp_path):
+    """A real campaign with ``fidelities = ["coarse", "full"]``: the start design is
+    ceil(10 d / (d + 1)) coarse solves (7 for d = 2), the cheap GP is gradient-enhanced, and
+    the coarse lap recorded with each trial is the lap of a cold coarse solve of its design
+    (to 1e-4 relative: warm and cold starts meet at IPOPT's tolerance)."""
+    import json
+
+    from specs import TWO_VARIABLES, campaign_spec
+
+    from campaigns.campaign import run_campaign
+    from campaigns.fidelity import cheap_lap
+    from campaigns.folder import CampaignFolder
+    from campaigns.report import write_report
+
+    spec = tmp_path / "mfc.toml"
+    spec.write_text(campaign_spec("mfc", solves=2, design=TWO_VARIABLES, sampler="surrogate",
+                                  seed=0, refine_top=0, fidelities=["coarse", "full"],
+                                  evaluator={"time_limit_s": 300}))
+    root = tmp_path / "mfc"
+    run_campaign(spec, root=root, workers=1, progress=False, refine=False)
+    folder = CampaignFolder.open(root)
+    study = optuna.load_study(study_name="mfc", storage=folder.storage())
+    trials = [t for t in study.trials if t.state.name == "COMPLETE"]
+    assert len(trials) == 2
+    assert {t.system_attrs["chicane:proposal"] for t in trials} == {"multi-fidelity"}
+    for t in trials:
+        lap, grad = cheap_lap(folder.spec, "coarse")(t.params)  # a fresh one: a cold start
+        assert set(grad) == set(TWO_VARIABLES)
+        assert t.system_attrs["chicane:fidelity"]["value"] == pytest.approx(lap, rel=1e-4)
+    fid = json.loads((write_report(root, solve_preset=False).parent /
+                      "fidelities.json").read_text())
+    assert fid["cheap"]["fidelity"] == "coarse" and fid["full"]["solves"] == 2
+    assert fid["cheap"]["evaluations"] >= 7 + 2
+
+
 def test_the_prior_is_used_when_it_explains_the_costly_results_and_not_otherwise():
     """The prior-mean model and the plain GP are compared by marginal likelihood: with an exact
     affine cheap model the prior is kept; with a cheap model unrelated to the costly one (a
