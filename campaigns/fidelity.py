@@ -4,9 +4,11 @@
   vehicle (a point-mass speed profile from the g-g-speed envelope; a fraction of a second);
 * ``"coarse"``: the 14-DOF minimum-lap-time solve on a mesh twice as coarse as the campaign's
   (same model, track and tolerances), warm-started from the nearest coarse solve this process
-  made before (a cold start from the QSS guess for the first and as the retry of a failed
-  one; measured on Norisring, 8 variables: a cold coarse solve took 5-10 s where a warm full
-  one near the optimum took 3-20 s, so the cold start cost most of the screening).
+  made before when it lies within ``NEAR`` (root-mean-square distance in the unit box), else
+  cold from the QSS guess (also the retry of a failed solve). Measured on Norisring, 8
+  variables, two campaigns side by side: near the optimum a warm coarse solve took 2-7 s
+  against 6-12 s cold, but the random start design warm-started from its far neighbours
+  took 13-14 s a solve against 8-9 s cold.
 
 Each returns the lap time [s], or NaN where it has none (a QSS lap that does not close, an
 unsolved coarse problem); the coarse one returns its gradient in the design variables too
@@ -23,6 +25,8 @@ import math
 from .spec import CampaignSpec
 
 __all__ = ["cheap_lap"]
+
+NEAR = 0.2  # a coarse solve warm-starts from one this close (RMS distance, unit box)
 
 
 def cheap_lap(spec: CampaignSpec, fidelity: str):
@@ -52,8 +56,10 @@ def cheap_lap(spec: CampaignSpec, fidelity: str):
             problem = evaluator.problem_for({}, spacing=2 * spec.spacing)
             design = {k: float(v) for k, v in params.items()}
             u = evaluator._unit(design)
-            warm = min(solved, key=lambda s: float(np.linalg.norm(s[0] - u)))[1] \
-                if solved else None
+            near = min(solved, key=lambda s: float(np.linalg.norm(s[0] - u))) if solved else None
+            # a warm start from a far design is slower than the cold one from the QSS guess
+            warm = near[1] if near is not None and float(
+                np.linalg.norm(near[0] - u)) <= NEAR * math.sqrt(len(u)) else None
             result = problem.solve(design, warm_start=warm)
             if not result.success and warm is not None:  # the retry starts cold
                 result = problem.solve(design)
