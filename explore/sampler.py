@@ -110,17 +110,6 @@ def _has_gradients(rows: pd.DataFrame, box: DesignBox) -> bool:
         rows[cols].notna().all().all())
 
 
-def cheap_value_moves(model, u, q: float) -> bool:
-    """A cheap value ``q`` (on the cheap GP's scale) at unit design ``u`` moves the costly
-    prediction of ``model`` (:class:`explore.fidelity.PriorMeanModel`) there, ``b |q - g(u)|``,
-    by more than three of the costly model's standard deviations: the proposal is made again
-    with ``q`` known (see :meth:`SurrogateSampler._mf_sample`)."""
-    u = np.asarray(u, float)[None]
-    mg, _ = model.cheap.predict_unit(u)
-    _, sd = model.predict_unit(u)
-    return bool(model.b * abs(q - float(mg[0])) > 3.0 * max(float(sd[0]), 1e-9))
-
-
 def _clearly_better(ensemble, gp) -> bool:
     """The ensemble's out-of-bag squared errors are below the GP's leave-one-out ones on the
     same rows by more than two standard errors of the mean paired difference.
@@ -439,14 +428,9 @@ class SurrogateSampler(BaseSampler):
         """A proposal with a cheap fidelity (``low_fidelity``): the model is
         :class:`explore.fidelity.PriorMeanModel`, the cheap GP as the prior mean of the costly
         objective. It replaces the start-up design: the first costly design is the cheap
-        model's best. Before a design is proposed its cheap value is computed; when it moves
-        the costly prediction there (``b`` times its distance from the cheap GP's mean) by more
-        than three of the costly model's standard deviations, the models are refitted and the
-        proposal is made again (at most twice: "screened" designs, counted). The band was the
-        cheap GP's own 3 sigma before; with the gradient-enhanced cheap GP of the coarse solve
-        (sigma near zero) nearly every proposal failed it (Norisring, 8 variables: 22 screens
-        in 12 proposals, each a coarse solve), although the deviations were far below what
-        would change the costly prediction. The
+        model's best. Before a design is proposed its cheap value is computed; when it falls
+        outside the cheap GP's 3-sigma band (the model was wrong there) the models are refitted
+        and the proposal is made again (at most twice: "screened" designs, counted). The
         cheap evaluations and their time are recorded with the trial
         (``chicane:fidelity``)."""
         def to_params(u):
@@ -496,7 +480,9 @@ class SurrogateSampler(BaseSampler):
             u, mu = self._propose(box, table, model, clf, Pall, best=best, top=top)
             u = box.to_unit(np.array([[to_params(u)[n] for n in names]], float))[0]
             q = float(cheap.evaluate(u[None], to_params)[0])
-            if not math.isfinite(q) or not cheap_value_moves(model, u, float(cheap.warp(q))):
+            mg, sg = model.cheap.predict_unit(u[None])
+            if not math.isfinite(q) or abs(float(cheap.warp(q)) - float(mg[0])) <= 3.0 * max(
+                    float(sg[0]), 1e-9):
                 break
             screened += 1
         self._record(study, trial, "multi-fidelity",

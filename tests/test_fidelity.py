@@ -76,33 +76,6 @@ def test_prior_mean_model_adds_its_parts_in_numpy_and_torch():
     assert np.allclose(tm.numpy(), mu, atol=1e-10) and np.allclose(ts.numpy(), sd, atol=1e-10)
 
 
-def test_a_cheap_value_screens_a_proposal_only_when_it_moves_the_costly_prediction():
-    """The screening rule: a proposal is made again when its cheap value moves the costly
-    prediction, b |q - g(u)|, by more than three costly standard deviations (known answers on
-    a model with a constant residual: sd^2 = r_sd^2 + b^2 sg^2)."""
-    import pandas as pd
-
-    from explore.sampler import cheap_value_moves
-    from surrogates import DesignBox
-    from surrogates.gek import GradientGP
-
-    box = DesignBox.from_bounds({"u": (0.0, 1.0), "v": (0.0, 1.0)})
-    X = np.random.default_rng(1).random((15, 2))
-    g = GradientGP(box, target="y", gradients=False).fit(
-        pd.DataFrame({"u": X[:, 0], "v": X[:, 1], "y": X[:, 0] + X[:, 1] ** 2}))
-    u = np.array([0.4, 0.6])
-    mg, sg = (float(a[0]) for a in g.predict_unit(u[None]))
-    for b, r_sd in ((1.0, 0.05), (0.5, 0.2), (2.0, 0.01)):
-        m = PriorMeanModel(g, a=0.3, b=b, residual=None, r_sd=r_sd)
-        band = 3.0 * math.sqrt(r_sd**2 + (b * sg) ** 2) / b
-        assert not cheap_value_moves(m, u, mg + 0.99 * band)
-        assert not cheap_value_moves(m, u, mg - 0.99 * band)
-        assert cheap_value_moves(m, u, mg + 1.01 * band)
-        assert cheap_value_moves(m, u, mg - 1.01 * band)
-    # no prior (b = 0): a cheap value cannot move anything
-    assert not cheap_value_moves(PriorMeanModel(g, 0.0, 0.0, None, 0.0, 0.1), u, mg + 1e6)
-
-
 def test_first_costly_design_is_the_cheap_models_best():
     """With an exact affine cheap model the first costly design (no costly result yet) is the
     cheap GP's minimiser: a GP on 40 random values of a 3-D quadratic locates the minimum to a
