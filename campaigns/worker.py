@@ -146,10 +146,13 @@ def make_campaign_sampler(spec):
             cheap = {"low_fidelity": cheap_lap(spec, spec.cheap_fidelity),
                      "low_fidelity_name": spec.cheap_fidelity}
             if spec.cheap_fidelity == "coarse":
-                # A coarse solve costs a fair part of a full one (measured on Norisring, 8
-                # variables: 0.5-0.7 at random designs, 0.15-0.2 near the optimum), and it
-                # carries the gradient: a start design of ceil(10 d / (d + 1)) solves gives
-                # the cheap GP the 10 d data of the QSS start (values only); no local points.
+                # A coarse solve costs a fair part of a full one at a random design and a
+                # tenth to a fifth near the optimum (Norisring, 8 variables: 5-17 s cold at
+                # random designs, 3-7 s warm near the optimum, against a median full solve
+                # of 36 s), and it carries the gradient: a start design of
+                # ceil(10 d / (d + 1)) solves gives the cheap GP the 10 d data of the QSS
+                # start (values only). No local points (d // 2 of them per proposal were
+                # tried: two campaigns had not reached the target after 9 and 7 full solves).
                 d = len(dists)
                 cheap.update(low_fidelity_start=max(4, math.ceil(10 * d / (d + 1))),
                              low_fidelity_local=0)
