@@ -5,8 +5,8 @@
 * ``"coarse"``: the 14-DOF minimum-lap-time solve on a mesh twice as coarse as the campaign's
   (same model, track and tolerances), warm-started from the nearest coarse solve this process
   made before when it lies within ``NEAR`` (root-mean-square distance in the unit box), else
-  cold from the QSS guess (also the retry of a failed solve): a far design's solution is a
-  worse start than the QSS guess, and the random start design then costs what it costs cold
+  cold from the QSS guess (also the retry of a failed solve): a far design's solution can be
+  a worse start than the QSS guess, and the random start design then costs what it costs cold
   (Norisring, 8 variables, its 9 designs: 86 s against 88 s cold). Near the optimum the warm
   coarse solves of a campaign took 3-7 s where the cold ones of an otherwise equal campaign
   took 6-12 s (two campaigns side by side in each case).
