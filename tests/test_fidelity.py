@@ -291,12 +291,13 @@ def test_the_prior_is_used_when_it_explains_the_costly_results_and_not_otherwise
 
 
 def test_the_warm_started_coarse_lap_equals_a_cold_one(tmp_path):
-    """The coarse fidelity warm-starts each solve from the nearest coarse solve before it; the
-    lap and its gradient must be the cold solve's (the same NLP to IPOPT's tolerance: lap to
-    1e-4 relative, measured 2e-6; gradient to 2% of its largest component)."""
+    """The coarse fidelity warm-starts a solve from the nearest coarse solve before it when
+    that one is close (``NEAR``); the lap and its gradient must be the cold solve's (the same
+    NLP to IPOPT's tolerance: lap to 1e-4 relative, measured 2e-6; gradient to 2% of its
+    largest component)."""
     from specs import POWERTRAIN, campaign_spec, write_spec
 
-    from campaigns.fidelity import cheap_lap
+    from campaigns.fidelity import NEAR, cheap_lap
     from campaigns.spec import load_spec
 
     spec = load_spec(write_spec(tmp_path, campaign_spec(
@@ -305,6 +306,8 @@ def test_the_warm_started_coarse_lap_equals_a_cold_one(tmp_path):
     warm = cheap_lap(spec, "coarse")
     first = {"base_speed_rpm": 6000.0, "cpsr": 3.0, "gear_ratio": 8.0}
     second = {"base_speed_rpm": 6300.0, "cpsr": 3.2, "gear_ratio": 8.3}
+    unit = [(second[n] - first[n]) / (hi - lo) for n, (lo, hi) in POWERTRAIN.items()]
+    assert np.sqrt(np.mean(np.square(unit))) < NEAR  # the second solve is a warm one
     warm(first)
     lap_w, grad_w = warm(second)
     lap_c, grad_c = cheap_lap(spec, "coarse")(second)
