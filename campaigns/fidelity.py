@@ -57,10 +57,10 @@ def cheap_lap(spec: CampaignSpec, fidelity: str):
             problem = evaluator.problem_for({}, spacing=2 * spec.spacing)
             design = {k: float(v) for k, v in params.items()}
             u = evaluator._unit(design)
-            near = min(solved, key=lambda s: float(np.linalg.norm(s[0] - u))) if solved else None
-            # a warm start from a far design is slower than the cold one from the QSS guess
-            warm = near[1] if near is not None and float(
-                np.linalg.norm(near[0] - u)) <= NEAR * math.sqrt(len(u)) else None
+            # a warm start from a far design can be worse than the cold one from the QSS guess
+            dist, warm = min(((float(np.linalg.norm(v - u)), r) for v, r in solved),
+                             key=lambda dr: dr[0], default=(math.inf, None))
+            warm = warm if dist <= NEAR * math.sqrt(len(u)) else None
             result = problem.solve(design, warm_start=warm)
             if not result.success and warm is not None:  # the retry starts cold
                 result = problem.solve(design)

@@ -197,6 +197,29 @@ def test_fidelity_summary_counts_every_cheap_evaluation_and_measures_the_predict
     assert fidelity_summary(optuna.create_study()) is None
 
 
+def _mf_campaign(tmp_path, name: str, solves: int, fidelities: list):
+    """Run a one-worker surrogate campaign on the two-variable box with ``fidelities``; check
+    that it completed ``solves`` trials, each proposed by the multi-fidelity model, and return
+    ``(root, folder, trials)``."""
+    from specs import TWO_VARIABLES, campaign_spec
+
+    from campaigns.campaign import run_campaign
+    from campaigns.folder import CampaignFolder
+
+    spec = tmp_path / f"{name}.toml"
+    spec.write_text(campaign_spec(name, solves=solves, design=TWO_VARIABLES, sampler="surrogate",
+                                  seed=0, refine_top=0, fidelities=fidelities,
+                                  evaluator={"time_limit_s": 300}))
+    root = tmp_path / name
+    run_campaign(spec, root=root, workers=1, progress=False, refine=False)
+    folder = CampaignFolder.open(root)
+    study = optuna.load_study(study_name=name, storage=folder.storage())
+    trials = [t for t in study.trials if t.state.name == "COMPLETE"]
+    assert len(trials) == solves
+    assert {t.system_attrs["chicane:proposal"] for t in trials} == {"multi-fidelity"}
+    return root, folder, trials
+
+
 @pytest.mark.slow
 def test_a_campaign_screens_with_the_qss_lap_and_reports_each_fidelity(tmp_path):
     """A real campaign with ``fidelities = ["qss", "full"]``: every proposal is made by the
@@ -204,26 +227,12 @@ def test_a_campaign_screens_with_the_qss_lap_and_reports_each_fidelity(tmp_path)
     (recomputed independently here); the report counts the solves of each fidelity."""
     import json
 
-    from specs import TWO_VARIABLES, campaign_spec
-
-    from campaigns.campaign import run_campaign
-    from campaigns.folder import CampaignFolder
     from campaigns.report import write_report
     from fullmodel import apply_design, load_vehicle
     from fullmodel.qss import qss_lap
     from fullmodel.track import load_track
 
-    spec = tmp_path / "mf.toml"
-    spec.write_text(campaign_spec("mf", solves=3, design=TWO_VARIABLES, sampler="surrogate",
-                                  seed=0, refine_top=0, fidelities=["qss", "full"],
-                                  evaluator={"time_limit_s": 300}))
-    root = tmp_path / "mf"
-    run_campaign(spec, root=root, workers=1, progress=False, refine=False)
-    folder = CampaignFolder.open(root)
-    study = optuna.load_study(study_name="mf", storage=folder.storage())
-    trials = [t for t in study.trials if t.state.name == "COMPLETE"]
-    assert len(trials) == 3
-    assert {t.system_attrs["chicane:proposal"] for t in trials} == {"multi-fidelity"}
+    root, _, trials = _mf_campaign(tmp_path, "mf", 3, ["qss", "full"])
     vehicle = apply_design(load_vehicle("yu2018-f3-electric"), {"mounting": "on-board"})
     track = load_track("chicane-short")
     for t in trials:
@@ -241,30 +250,19 @@ def test_a_campaign_screens_with_the_qss_lap_and_reports_each_fidelity(tmp_path)
 
 @pytest.mark.slow
 def test_a_campaign_screens_with_the_coarse_solve_and_its_gradients(tmp_path):
-    """A real campaign with ``fidelities = ["coarse", "full"]``: the start design is
-    ceil(10 d / (d + 1)) coarse solves (7 for d = 2), the cheap GP is gradient-enhanced, and
-    the coarse lap recorded with each trial is the lap of a cold coarse solve of its design
-    (to 1e-4 relative: warm and cold starts meet at IPOPT's tolerance)."""
+    """A real campaign with ``fidelities = ["coarse", "full"]``: the coarse solve returns the
+    gradient in every design variable (what makes the cheap GP gradient-enhanced), the coarse
+    lap recorded with each trial is the lap of a cold coarse solve of its design (to 1e-4
+    relative: warm and cold starts meet at IPOPT's tolerance), and the report counts at least
+    the start design of ceil(10 d / (d + 1)) = 7 coarse solves plus one per trial."""
     import json
 
-    from specs import TWO_VARIABLES, campaign_spec
+    from specs import TWO_VARIABLES
 
-    from campaigns.campaign import run_campaign
     from campaigns.fidelity import cheap_lap
-    from campaigns.folder import CampaignFolder
     from campaigns.report import write_report
 
-    spec = tmp_path / "mfc.toml"
-    spec.write_text(campaign_spec("mfc", solves=2, design=TWO_VARIABLES, sampler="surrogate",
-                                  seed=0, refine_top=0, fidelities=["coarse", "full"],
-                                  evaluator={"time_limit_s": 300}))
-    root = tmp_path / "mfc"
-    run_campaign(spec, root=root, workers=1, progress=False, refine=False)
-    folder = CampaignFolder.open(root)
-    study = optuna.load_study(study_name="mfc", storage=folder.storage())
-    trials = [t for t in study.trials if t.state.name == "COMPLETE"]
-    assert len(trials) == 2
-    assert {t.system_attrs["chicane:proposal"] for t in trials} == {"multi-fidelity"}
+    root, folder, trials = _mf_campaign(tmp_path, "mfc", 2, ["coarse", "full"])
     for t in trials:
         lap, grad = cheap_lap(folder.spec, "coarse")(t.params)  # a fresh one: a cold start
         assert set(grad) == set(TWO_VARIABLES)
