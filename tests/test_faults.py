@@ -205,6 +205,93 @@ def test_four_workers_on_postgresql(tmp_path, pg_url):
     assert seen == {json.dumps([best.number, best.value, best.params])}
 
 
+_GATE_CHILD = """
+import sys, time
+from campaigns.folder import CampaignFolder
+from campaigns.worker import BudgetGate
+folder = CampaignFolder.open(sys.argv[1])
+folder.storage(sys.argv[2] or None)
+gate = BudgetGate(folder, folder.spec.name)
+print("waiting", flush=True)
+gate.acquire()
+print(repr(time.time()), flush=True)
+if sys.argv[3] == "hold":
+    time.sleep(3600)
+gate.release()
+"""
+
+
+def _gate_child(root, url, mode):
+    return subprocess.Popen([sys.executable, "-c", _GATE_CHILD, str(root), url, mode],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_budget_gate_excludes_other_processes_and_dies_with_its_holder(tmp_path, storage_url):
+    """The budget lock (file lock beside the journal, advisory lock on PostgreSQL): while this
+    process holds it, another process's acquire waits, and gets it only after the release;
+    a holder that is SIGKILLed releases it (the kernel or the server drops it)."""
+    from campaigns.worker import BudgetGate
+
+    _, root = make_campaign(tmp_path, storage_url, name="gate")
+    folder = CampaignFolder.open(root)
+    folder.storage(storage_url or None)
+    gate = BudgetGate(folder, folder.spec.name)
+    gate.acquire()
+    other = _gate_child(root, storage_url, "release")
+    assert other.stdout.readline().strip() == "waiting"
+    time.sleep(2.0)  # long enough for the other process to have taken a free lock
+    released_at = time.time()
+    gate.release()
+    got_at = float(other.stdout.readline())
+    assert other.wait(timeout=60) == 0, other.stderr.read()
+    assert got_at >= released_at  # it waited for the release
+    holder = _gate_child(root, storage_url, "hold")
+    assert holder.stdout.readline().strip() == "waiting"
+    float(holder.stdout.readline())  # holds it now
+    holder.kill()
+    holder.wait()
+    waiter = _gate_child(root, storage_url, "release")
+    assert waiter.stdout.readline().strip() == "waiting"
+    float(waiter.stdout.readline())  # acquired after the holder died
+    assert waiter.wait(timeout=60) == 0, waiter.stderr.read()
+    gate.close()
+
+
+def _exact_budget_run(tmp_path, url, run: int) -> None:
+    """Four workers (two of them playing another machine) started together on a budget of 6,
+    each with a second between its budget count and its ask (``CHICANE_CLAIM_DELAY_S``: the
+    race window made wide, so that an unlocked count-then-ask overruns nearly every time):
+    sampled every 0.2 s, completed + running never exceeds 6; at the end exactly 6 completed
+    trials, each design once, nothing running or queued."""
+    _, root = make_campaign(tmp_path, url, name=f"exact{run}", solves=6, lease=30, seed=run)
+    workers = [start_worker(root, url, CHICANE_HOST=f"machine-{'ab'[i % 2]}",
+                            CHICANE_CLAIM_DELAY_S="1.0") for i in range(4)]
+    peak = 0
+    while any(w.poll() is None for w in workers):
+        study = study_of(root, url)
+        live = [t for t in study.get_trials(deepcopy=False)
+                if t.state in (TrialState.COMPLETE, TrialState.RUNNING)]
+        peak = max(peak, len(live))
+        assert len(live) <= 6, f"run {run}: {len(live)} trials completed or running, budget 6"
+        time.sleep(0.2)
+    for w in workers:
+        assert w.returncode == 0, w.stderr.read()
+    study = check_campaign(root, url, 6)  # exactly 6 completed, each design once, checksums
+    assert [t.state for t in study.get_trials(deepcopy=False)] == [TrialState.COMPLETE] * 6
+    assert peak == 6
+
+
+@pytest.mark.parametrize("run", range(5))
+def test_four_workers_spend_a_budget_of_six_exactly(tmp_path, run, request):
+    """Each worker claims its solve against the budget under the budget lock (an advisory
+    lock on PostgreSQL, a file lock beside the journal). Without it, four workers that count
+    at the same moment all see room and overrun the budget by up to three (measured on the
+    code before the lock, with the same one-second window: the budget overran).
+    Five runs: the journal in runs 0, 2, 4, PostgreSQL in runs 1 and 3."""
+    url = request.getfixturevalue("pg_url") if run % 2 else ""
+    _exact_budget_run(tmp_path, url, run)
+
+
 def test_database_restart_while_workers_run(tmp_path, pg_server, pg_url):
     spec_path, root = make_campaign(tmp_path, pg_url, name="restart", solves=8, lease=30,
                                     outage=180)

@@ -1,0 +1,92 @@
+"""Leases and reaping: how a trial of a dead worker is found, failed and queued again.
+
+Owns: the rule that judges a RUNNING trial dead (its processes are gone on this host, or its
+lease expired while the judge itself could see the storage) and the FAIL-and-re-queue of such a
+trial. May touch: the RUNNING trial's state and attributes, and the queue (one WAITING copy of
+the design, ``retry_of`` = the dead trial's number). The supervisor renews leases; this module
+only reads them.
+
+The FAIL is the arbitration: of a worker's late ``tell`` and a reaper, whoever finishes the
+trial first wins and the other backs off, so a design is re-queued only by the winner. The
+FAIL and the re-queue happen under the budget gate (:mod:`.budget`), so no fresh design takes
+the budget slot the re-queued one is owed; and a design is never queued twice for one trial
+(a trial that already has its ``retry_of`` copy is not re-queued again).
+"""
+
+from __future__ import annotations
+
+import time
+
+import optuna
+from optuna.trial import TrialState
+
+from .common import LEASE, STARTED, SUPERVISOR, WORKER, alive, host_name
+
+__all__ = ["fail_and_requeue", "reap_dead_trials"]
+
+
+def _has_retry(study, number: int) -> bool:
+    return any(t.user_attrs.get("retry_of") == number for t in study.get_trials(deepcopy=False))
+
+
+def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, gate=None) -> bool:
+    """FAIL running trial ``t`` with ``reason``; re-queue its design unless it was itself the
+    redo of an interrupted trial. False when another process finished it first. ``gate``: the
+    budget gate, held across both steps (acquired here unless the caller holds it)."""
+    storage = study._storage
+    again = requeue and "retry_of" not in t.user_attrs and len(t.params) > 0
+    if gate is not None:
+        gate.acquire()
+    try:
+        try:
+            storage.set_trial_user_attr(t._trial_id, "fail_reason", reason)
+            storage.set_trial_user_attr(t._trial_id, "reaped", True)
+            storage.set_trial_user_attr(t._trial_id, "requeued", again)
+            storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+        except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
+            return False  # finished meanwhile (told, or reaped by another worker)
+        if again and not _has_retry(study, t.number):
+            study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number},
+                                skip_if_exists=False)
+        return True
+    finally:
+        if gate is not None:
+            gate.release()
+
+
+def reap_dead_trials(study, lease_s: float, *, judge_leases: bool = True, gate=None) -> list[int]:
+    """FAIL the RUNNING trials of dead workers and re-queue their designs; returns numbers.
+
+    Dead: on this host, neither the solver process nor its supervisor is alive; on any host,
+    the lease expired (only when ``judge_leases``: the caller saw the storage for a whole
+    lease). Trials without a lease (an ask whose reply was lost) are dead two leases plus a
+    minute after they started."""
+    host = host_name()
+    reaped = []
+    now = time.time()
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        who = t.user_attrs.get(WORKER)
+        sup = t.user_attrs.get(SUPERVISOR)
+        lease = t.user_attrs.get(LEASE)
+        reason = None
+        if who:
+            h, _, pid = who.rpartition(":")
+            if h == host and pid.isdigit() and not alive(int(pid)) and not (
+                    isinstance(sup, int) and alive(sup)):
+                reason = f"worker {who} died during the solve"
+        if reason is None and judge_leases:
+            if lease is not None and now > lease:
+                reason = (f"worker {who} stopped renewing its lease ({now - lease:.0f} s "
+                          "overdue): presumed dead")
+            elif lease is None:
+                started = t.user_attrs.get(STARTED) or (
+                    t.datetime_start.timestamp() if t.datetime_start else now)
+                if now - started > 2 * lease_s + 60:
+                    reason = "trial was asked but never claimed by a worker (lost reply)"
+        if reason is None:
+            continue
+        if fail_and_requeue(study, t, reason, gate=gate):
+            reaped.append(t.number)
+    return reaped
+
+

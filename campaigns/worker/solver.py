@@ -1,0 +1,357 @@
+"""The solver process: builds the NLP once, then claims, solves and reports designs until the
+budget is spent.
+
+Owns: the ask-solve-tell loop, the claim of each solve against the budget (through
+:class:`.budget.BudgetGate`), the reporting thread (the upload of a solve's artifacts and the
+report of its outcome run beside the next solve; at most one in flight; the trial stays
+RUNNING and leased until it is reported, and its artifacts are stored before its outcome), the
+per-trial ledger and the test fault hook. May touch: the trials it claimed (attributes, state),
+the queue (a design whose result could not be stored is queued again), the reaping of dead
+workers' trials (:mod:`.leases`) and the campaign folder's ``solves/`` and ``logs/``. It talks
+to its supervisor by lines on a pipe (``ASK n id``, ``SOLVE n attempt``, ``WAIT``, ``TOLD n``)
+and never renews leases itself.
+
+Run as ``python -m campaigns.worker --child DIR URL MAX_SOLVES`` by the supervisor; it dies
+with its supervisor (``PR_SET_PDEATHSIG``).
+
+Test hooks: ``CHICANE_FAULT=abort@N`` or ``hang@N`` makes the first solver process abort or
+hang at its N-th solve (to exercise the crash and time-limit paths);
+``CHICANE_CLAIM_DELAY_S=S`` sleeps S seconds between the budget count and the ask (a slow
+storage: the window in which workers without the budget lock would overrun the budget).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import signal
+import sys
+import threading
+import time
+
+import optuna
+from optuna.trial import TrialState
+
+from ..errors import CampaignError
+from ..storage import set_trial_attrs
+from .budget import BudgetGate, budget_used
+from .common import (
+    EXIT_INPUT,
+    EXIT_STORAGE,
+    LEASE,
+    STARTED,
+    SUPERVISOR,
+    WORKER,
+    host_name,
+    setup_logging,
+)
+from .leases import reap_dead_trials
+from .sampling import TimedSampler, distributions_of, make_campaign_sampler
+
+__all__ = ["child_main"]
+
+log = logging.getLogger("chicane.worker")
+
+
+class _Control:
+    """The solver process's line channel to its supervisor (a pipe; absent when run alone)."""
+
+    def __init__(self):
+        fd = os.environ.get("CHICANE_CONTROL_FD")
+        self.fh = os.fdopen(int(fd), "w", buffering=1) if fd else None
+
+        self.lock = threading.Lock()
+
+    def send(self, *words) -> None:
+        if self.fh is not None:
+            with self.lock:  # the main thread and the reporting thread both send
+                self.fh.write(" ".join(str(w) for w in words) + "\n")
+                self.fh.flush()
+
+
+def _die_with_parent() -> None:
+    """Linux: this process gets SIGKILL when its parent (the supervisor) dies."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+class _Solver:
+    def __init__(self, root, storage_url, max_solves):
+        from ..folder import CampaignFolder
+
+        self.folder = CampaignFolder.open(root)
+        if storage_url:  # opened (with retries) in run()
+            self.folder.identity = dict(self.folder.identity, storage_url=storage_url)
+        self.spec = self.folder.spec
+        self.url = self.folder.storage_url
+        self.outage_s = self.spec.outage_s
+        self.max_solves = max_solves
+        self.control = _Control()
+        self.me = f"{host_name()}:{os.getpid()}"
+        self.supervisor = int(os.environ.get("CHICANE_SUPERVISOR_PID", "0")) or None
+        self.connected_since = time.monotonic()
+        self.stop = False
+        self.fault = os.environ.get("CHICANE_FAULT", "")
+        self.claim_delay_s = float(os.environ.get("CHICANE_CLAIM_DELAY_S") or 0.0)
+        self.ledger = self.folder.root / "logs" / f"ledger-{host_name()}-{os.getpid()}.jsonl"
+
+    def retry(self, fn, what):
+        from ..storage import retrying
+
+        def lost(_exc):
+            self.connected_since = None
+            self.control.send("WAIT")  # waiting for the storage, not hung in a solve
+
+        out = retrying(fn, what=what, url=self.url, budget_s=self.outage_s, on_retry=lost)
+        if self.connected_since is None:
+            self.connected_since = time.monotonic()
+            log.info("storage reachable again")
+        return out
+
+    def run(self) -> int:
+        import torch
+
+        from explore import run_objective
+
+        from ..evaluator import LapTimeEvaluator
+
+        torch.set_num_threads(1)
+        folder, spec = self.folder, self.spec
+        folder.check_writable()
+        folder.retry = self.retry
+        folder.defer_uploads = True  # uploaded by the reporting thread, before the report
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._reporter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="report")
+        self._pending = None
+        self._deferred = None
+        storage = self.retry(lambda: folder.storage(), "opening the storage")
+        sampler = TimedSampler(make_campaign_sampler(spec))
+        study = self.retry(lambda: optuna.load_study(study_name=spec.name, storage=storage,
+                                                     sampler=sampler), "loading the study")
+        dists = distributions_of(spec)
+        self.gate = BudgetGate(folder, spec.name)
+        evaluator = LapTimeEvaluator(spec, folder)
+        done = 0
+        last_reap = -math.inf
+        log.info("solver %s started on %s (storage %s)", self.me, folder.root,
+                 folder.store.kind)
+        while not self.stop:
+            if self.max_solves is not None and done >= self.max_solves:
+                break
+            t_loop = time.perf_counter()
+            judge = (self.connected_since is not None
+                     and time.monotonic() - self.connected_since >= spec.lease_s)
+            reaped = []
+            if time.monotonic() - last_reap >= spec.lease_s / 3:  # leases move no faster
+                reaped = self.retry(lambda j=judge: reap_dead_trials(
+                    study, spec.lease_s, judge_leases=j, gate=self.gate),
+                    "reaping trials of dead workers")
+                last_reap = time.monotonic()
+            if reaped:
+                log.info("reaped trials %s of dead workers; their designs are re-queued",
+                         reaped)
+            t_ask = time.perf_counter()
+            trial = self.retry(lambda: self._claim_solve(study, sampler, dists),
+                               "claiming a solve against the budget")
+            if trial is None:
+                break
+            sampling_s = sampler.seconds
+            t_claim = time.perf_counter()
+            claim = {WORKER: self.me, SUPERVISOR: self.supervisor, STARTED: time.time(),
+                     LEASE: time.time() + spec.lease_s}
+
+            def _claim(tr=trial, c=claim):
+                set_trial_attrs(study._storage, tr._trial_id, c)
+
+            self.retry(_claim, f"claiming trial {trial.number}")
+            self.control.send("ASK", trial.number, trial._trial_id)
+            self._submit_deferred()  # the previous trial's report, beside this solve
+            stem = folder.solve_stem(trial.number)
+            timing = {"reap_budget_s": t_ask - t_loop, "ask_s": t_claim - t_ask,
+                      "sampling_s": sampling_s, "claim_s": time.perf_counter() - t_claim,
+                      "solve_s": 0.0, "save_s": 0.0}
+            done += 1
+
+            _attrs: dict = {}
+
+            def objective(params, attempt=0, _stem=stem, _n=done, _t=timing, _a=_attrs):
+                self._fault(_n)
+                t0 = time.perf_counter()
+                try:
+                    return evaluator.solve(params, attempt=attempt, stem=_stem, trial=None,
+                                           attrs=_a)
+                finally:
+                    _t["solve_s"] += time.perf_counter() - t0 - evaluator.last_save_s
+                    _t["save_s"] += evaluator.last_save_s
+
+            outcome = run_objective(objective, trial.params,
+                                    on_attempt=lambda a, n=trial.number: self.control.send(
+                                        "SOLVE", n, a))
+            outcome.attrs.update(_attrs)
+            if isinstance(outcome.error, CampaignError):
+                # the solve ran but its result could not be stored (full disk, read-only
+                # folder): not the design's fault, so it is solved again once there is room
+                outcome.attrs["requeued"] = "retry_of" not in trial.user_attrs
+            uploads = folder.take_uploads()
+            self._drain()  # at most one report in flight: the previous trial's is done
+            if outcome.error is not None:
+                self._report(study, trial, outcome, timing, uploads, t_loop)
+                log.error("trial %d raised %s", trial.number, outcome.attrs.get("fail_reason"))
+                raise outcome.error
+            # The upload of the artifacts and the report run beside the next solve (started
+            # once the next design is claimed, so that they do not compete with the ask); the
+            # trial stays RUNNING (and leased) until both are done, artifacts first.
+            self._deferred = (study, trial, outcome, timing, uploads, t_loop)
+        self._submit_deferred()
+        self._drain()
+        self.gate.close()
+        log.info("solver %s stops after %d solves", self.me, done)
+        return done
+
+    def _claim_solve(self, study, sampler, dists):
+        """The next trial, claimed against the budget; None when the budget or the deadline
+        is spent. The budget gate is held from the count until Optuna has created the trial
+        (the sampler's ``on_created`` hook releases it before the sampler runs), so no two
+        workers can both take the last slot."""
+        from ..folder import corrupt_trials
+
+        folder = self.folder
+        self.gate.acquire()
+        try:
+            attrs = study.user_attrs
+            deadline = folder.deadline_of(attrs)
+            if deadline is not None and time.time() >= deadline:
+                return None
+            solves = folder.solves_budget(attrs)
+            if solves is not None and budget_used(study, corrupt_trials(attrs)) >= solves:
+                return None
+            if self.claim_delay_s:  # test hook: a slow storage between the count and the ask
+                time.sleep(self.claim_delay_s)
+            sampler.seconds = 0.0
+            sampler.on_created = self.gate.release
+            return study.ask(dists)
+        finally:
+            sampler.on_created = None
+            self.gate.release()
+
+    def _submit_deferred(self) -> None:
+        if self._deferred is not None:
+            args, self._deferred = self._deferred, None
+            self._pending = self._reporter.submit(self._report, *args)
+
+    def _drain(self) -> None:
+        """Wait for the report in flight; its error (storage gone for good) is raised here."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            pending.result()
+
+    def _report(self, study, trial, outcome, timing, uploads, t_loop) -> None:
+        t_rec = time.perf_counter()
+        for name, items in uploads:  # the solve's artifacts exist before it is reported
+            self.retry(lambda i=items: self.folder.store.put_many(i), f"storing solve {name}")
+        timing["upload_s"] = time.perf_counter() - t_rec
+        t_tell = time.perf_counter()
+        if outcome.attrs.get("requeued"):
+            # FAIL and re-queue as one step for the budget (see .budget). Only a solve whose
+            # result could not be stored is re-queued, and it is reported from the main
+            # thread (never from the reporting thread), which owns the gate.
+            self.retry(self.gate.acquire, "taking the budget lock")
+            try:
+                told = self._record(study, trial, outcome)
+                if told:
+                    self.retry(lambda t=trial: study.enqueue_trial(
+                        dict(t.params), user_attrs={"retry_of": t.number},
+                        skip_if_exists=False), f"re-queueing trial {trial.number}")
+            finally:
+                self.gate.release()
+        else:
+            told = self._record(study, trial, outcome)
+        timing["record_s"] = time.perf_counter() - t_tell
+        self.control.send("TOLD", trial.number)
+        if outcome.error is None:
+            self._ledger(trial, outcome.kind if told else "lost", timing)
+            log.info("trial %d: %s in %.1f s (solve %.1f s)", trial.number, outcome.kind,
+                     time.perf_counter() - t_loop, timing["solve_s"])
+
+    def _record(self, study, trial, outcome) -> bool:
+        def tell():
+            try:
+                if outcome.kind in ("complete", "infeasible"):  # = trial.set_constraint
+                    set_trial_attrs(study._storage, trial._trial_id, outcome.attrs, system={
+                        "constraints:violation": float(outcome.violation)})
+                    study.tell(trial, outcome.value)
+                else:
+                    set_trial_attrs(study._storage, trial._trial_id, outcome.attrs)
+                    study.tell(trial, state=TrialState.FAIL)
+            except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
+                # the trial finished meanwhile: our own tell that committed before its reply
+                # was lost, or a reaper that judged us dead
+                state = study._storage.get_trial(trial._trial_id).state
+                if state == TrialState.FAIL and study._storage.get_trial(
+                        trial._trial_id).user_attrs.get("reaped"):
+                    return False
+            return True
+
+        ok = self.retry(tell, f"reporting trial {trial.number}")
+        if not ok:
+            log.warning("trial %d was reaped while it ran (lease expired); its result stays in "
+                        "%s but is not reported; the design was re-queued", trial.number,
+                        outcome.attrs.get("artifact"))
+        return ok
+
+    def _ledger(self, trial, kind, timing) -> None:
+        line = {"trial": trial.number, "outcome": kind, "params": trial.params,
+                "time": time.time(), **{k: round(v, 6) for k, v in timing.items()}}
+        try:
+            with open(self.ledger, "a") as fh:
+                fh.write(json.dumps(line) + "\n")
+        except OSError as exc:
+            log.warning("ledger %s not written: %s", self.ledger, exc)
+
+    def _fault(self, n: int) -> None:
+        kind, _, at = self.fault.partition("@")
+        if not kind or not at.isdigit() or int(at) != n:
+            return
+        log.warning("CHICANE_FAULT: %s at solve %d", kind, n)
+        if kind == "abort":
+            os.abort()
+        if kind == "hang":
+            while True:
+                time.sleep(3600)
+
+
+def child_main(root, storage_url, max_solves) -> int:
+    from ..storage import StorageUnavailable
+
+    _die_with_parent()
+    solver = None
+    try:
+        solver = _Solver(root, storage_url, max_solves)
+        setup_logging(solver.folder.root, "solver")
+
+        def on_term(signum, frame):  # noqa: ARG001
+            solver.stop = True
+            log.info("SIGTERM: stopping after the running solve")
+
+        signal.signal(signal.SIGTERM, on_term)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        solver.run()
+        return 0
+    except StorageUnavailable as exc:
+        log.error("%s", exc)
+        print(f"chicane worker: {exc}; stopping", file=sys.stderr)
+        return EXIT_STORAGE
+    except CampaignError as exc:
+        log.error("%s", exc)
+        print(f"chicane worker: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
