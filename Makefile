@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 TORCH_PIN := torch==2.13.0
 
-.PHONY: venv demo test test-slow test-faults lint bench clean
+.PHONY: venv demo test test-slow test-faults soak lint bench clean
 
 $(BIN)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -31,6 +31,12 @@ test-slow: venv
 # CHICANE_TEST_PG_URL is unset, or skips with the reason)
 test-faults: venv
 	$(BIN)/python -m pytest -q -m faults
+
+# chaos soak: 4 workers on a throwaway PostgreSQL under kills, database restarts, a full disk
+# and a corrupted result, then an audit of every record (bench/soak.py; SOAK_MINUTES of chaos)
+SOAK_MINUTES ?= 5
+soak: venv
+	$(BIN)/python bench/soak.py --minutes $(SOAK_MINUTES)
 
 lint: venv
 	$(BIN)/ruff check .

@@ -155,6 +155,74 @@ def engine_of(storage):
     return getattr(storage, "engine", None) or getattr(inner, "engine", None)
 
 
+def _journal_backend(path: str):
+    """Optuna's journal file backend, made safe against a full disk.
+
+    Optuna appends a batch of log lines with buffered writes; when the disk fills in the
+    middle, part of a line stays in the file, the next append is glued to it, and every later
+    read of the journal fails to parse ("Expecting ':' delimiter"): the whole campaign is
+    lost. Found by ``bench/soak.py`` (a full disk during a 4-worker campaign). Here an append
+    is one ``write`` on an ``O_APPEND`` descriptor under Optuna's own lock; on any error the
+    file is truncated back to its size before the append (nothing acknowledged is removed: the
+    writer gets the error) and the error is a one-line :class:`CampaignError`. A journal whose
+    last line is unterminated (left by an older version, or a machine that lost power) is
+    trimmed to its last complete line when opened, under the same lock, with a warning.
+    """
+    import json
+    import os
+
+    from optuna.storages.journal import JournalFileBackend
+    from optuna.storages.journal._file import get_lock_file
+
+    from .folder import _write_error
+
+    class SafeJournalFileBackend(JournalFileBackend):
+        def __init__(self, file_path: str) -> None:
+            super().__init__(file_path)
+            self._trim_torn_tail()
+
+        def _trim_torn_tail(self) -> None:
+            with open(self._file_path, "rb") as fh:
+                fh.seek(0, os.SEEK_END)
+                size = fh.tell()
+                if size == 0:
+                    return
+                fh.seek(size - 1)
+                if fh.read(1) == b"\n":
+                    return
+            with get_lock_file(self._lock), open(self._file_path, "r+b") as fh:
+                data = fh.read()
+                keep = data.rfind(b"\n") + 1
+                if keep == len(data):
+                    return
+                fh.truncate(keep)
+            log.warning("journal %s: dropped an unterminated last line of %d bytes (a write "
+                        "that never completed)", self._file_path, len(data) - keep)
+
+        def append_logs(self, logs) -> None:
+            data = ("\n".join(json.dumps(x, separators=(",", ":")) for x in logs)
+                    + "\n").encode("utf-8")
+            try:
+                with get_lock_file(self._lock):
+                    fd = os.open(self._file_path, os.O_WRONLY | os.O_APPEND)
+                    try:
+                        size = os.fstat(fd).st_size
+                        try:
+                            view = memoryview(data)
+                            while view:
+                                view = view[os.write(fd, view):]
+                            os.fsync(fd)
+                        except OSError:
+                            os.ftruncate(fd, size)
+                            raise
+                    finally:
+                        os.close(fd)
+            except OSError as exc:
+                raise _write_error(self._file_path, exc) from None
+
+    return SafeJournalFileBackend(path)
+
+
 def _create_chicane_tables(engine) -> None:
     """Our own tables; on PostgreSQL the caller holds the schema advisory lock."""
     from .artifacts import create_table
@@ -169,18 +237,17 @@ def open_storage(url: str, folder: Path | None = None, *, create: bool = False):
     error. An unreachable storage is a one-line :class:`CampaignError`."""
     import optuna
     from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
 
     try:
         if not url:
             if folder is None:
                 raise CampaignError("no storage URL and no campaign folder to put one in")
-            return JournalStorage(JournalFileBackend(str(Path(folder) / "study.journal")))
+            return JournalStorage(_journal_backend(str(Path(folder) / "study.journal")))
         if is_journal(url):
             path = Path(url.removeprefix("journal:").removeprefix("//"))
             if not path.parent.is_dir():
                 raise CampaignError(f"storage {url!r}: folder {str(path.parent)!r} does not exist")
-            return JournalStorage(JournalFileBackend(str(path)))
+            return JournalStorage(_journal_backend(str(path)))
         sa_url = sqlalchemy_url(url)
         kwargs: dict = {"pool_pre_ping": True}
         if is_postgres(url):

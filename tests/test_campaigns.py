@@ -268,3 +268,26 @@ def test_fidelities_default_keeps_the_fingerprint_and_a_cheap_one_changes_it(tmp
     assert plain.fingerprint() == explicit.fingerprint()
     assert plain.cheap_fidelity is None and cheap.cheap_fidelity == "qss"
     assert cheap.fingerprint() != surrogate.fingerprint()
+
+
+def test_a_journal_with_an_unterminated_last_line_is_trimmed_when_opened(tmp_path, caplog):
+    """A last line without its newline is a write that never completed (a machine that lost
+    power; older versions on a full disk): opening the journal drops it, with a warning, so
+    that the next append is not glued to it; the complete lines stay."""
+    from campaigns.storage import open_storage
+
+    study = optuna.create_study(study_name="j", storage=open_storage("", tmp_path))
+    study.optimize(lambda t: t.suggest_float("x", 0.0, 1.0), n_trials=3)
+    path = tmp_path / "study.journal"
+    whole = path.read_bytes()
+    with open(path, "ab") as fh:
+        fh.write(b'{"op_code": 4, "worker_id": "torn')
+    with caplog.at_level("WARNING"):
+        storage = open_storage("", tmp_path)
+    assert path.read_bytes() == whole
+    assert "unterminated last line" in caplog.text
+    again = optuna.load_study(study_name="j", storage=storage)
+    again.set_user_attr("after", 1)
+    reread = optuna.load_study(study_name="j", storage=open_storage("", tmp_path))
+    assert [t.value for t in reread.trials] == [t.value for t in study.trials]
+    assert reread.user_attrs == {"after": 1}

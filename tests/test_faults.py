@@ -401,6 +401,30 @@ def small_disk(tmp_path):
         subprocess.run(["umount", "-l", str(mnt)], check=False)
 
 
+def test_full_disk_never_tears_the_journal(tmp_path, small_disk):
+    """A journal append that meets a full disk is a one-line error and leaves the journal as
+    it was: Optuna's own backend left part of the line behind, the next append was glued to
+    it and the campaign could no longer be read (found by bench/soak.py)."""
+    from campaigns.errors import CampaignError
+    from campaigns.storage import open_storage
+
+    study = optuna.create_study(study_name="j", storage=open_storage("", small_disk))
+    study.optimize(lambda t: t.suggest_float("x", 0.0, 1.0), n_trials=3)
+    filler = small_disk / "filler"
+    with open(filler, "wb") as fh:  # leave 64 kB, less than the attribute below
+        free = os.statvfs(small_disk).f_bavail * os.statvfs(small_disk).f_frsize
+        fh.write(b"\0" * max(free - 64 * 1024, 0))
+    size = (small_disk / "study.journal").stat().st_size
+    with pytest.raises(CampaignError, match="the disk is full"):
+        study.set_user_attr("big", "x" * 1_000_000)
+    assert (small_disk / "study.journal").stat().st_size == size  # nothing half-written
+    filler.unlink()
+    study.set_user_attr("small", 1)  # the next append, after space was freed
+    again = optuna.load_study(study_name="j", storage=open_storage("", small_disk))
+    assert [t.value for t in again.trials] == [t.value for t in study.trials]
+    assert again.user_attrs == {"small": 1}
+
+
 def test_full_disk_and_read_only_folder(tmp_path, small_disk):
     spec_path, root = make_campaign(tmp_path, solves=1, root=small_disk / "c")
     w = start_worker(root)
