@@ -179,11 +179,11 @@ class Soak:
         st = os.statvfs(self.mount)
         free = st.f_bavail * st.f_frsize
         filler = self.mount / "filler"
-        with open(filler, "wb") as fh:
-            try:
+        try:
+            with open(filler, "wb") as fh:
                 fh.write(b"\0" * free)
-            except OSError:
-                pass
+        except OSError:
+            pass  # full: what it could write stays
         log_event(self.chaos, "full_disk", filled_bytes=free, hold_s=round(hold, 1))
         self.counts["full_disk"] += 1
         end = time.time() + hold
@@ -403,17 +403,20 @@ class Soak:
         for v in s["violations"]:
             print(f"  - {v}")
 
-    def cleanup(self) -> None:
+    def cleanup(self, keep: bool = False) -> None:
         for w in self.workers:
             if w is not None and w.poll() is None:
                 w.kill()
                 w.wait()
+        self.chaos.close()
+        if keep:
+            print(f"soak: kept {self.base} (PostgreSQL still running: {self.url or 'none'})")
+            return
         if self.pgdata is not None:
             pgserver.stop(self.pgdata, mode="immediate")
         if self.mount is not None:
             subprocess.run(["umount", "-l", str(self.mount)], check=False)
         shutil.rmtree(self.base, ignore_errors=True)
-        self.chaos.close()
 
 
 def main(argv=None) -> int:
@@ -428,12 +431,16 @@ def main(argv=None) -> int:
     ap.add_argument("--disk-mb", type=int, default=256)
     ap.add_argument("--require", default="", help="minimum faults, e.g. kill=40,restart=3")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--keep", action="store_true",
+                    help="keep the campaign folder (and stop nothing else) when the audit fails")
     args = ap.parse_args(argv)
     soak = Soak(args)
+    code = 1
     try:
-        return soak.run()
+        code = soak.run()
+        return code
     finally:
-        soak.cleanup()
+        soak.cleanup(keep=args.keep and code != 0)
 
 
 if __name__ == "__main__":

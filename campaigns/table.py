@@ -78,6 +78,8 @@ def training_frame(frame: pd.DataFrame, spec) -> pd.DataFrame:
     """Finished trials with categoricals coded, ready for ``surrogates`` (refinements out)."""
     df = frame[frame["outcome"].isin(["solved", "infeasible", "failed"])].copy()
     df = df[df["proposal"] != "refine"]
+    names = [d.name for d in spec.design] + list(spec.grid)
+    df = df.dropna(subset=[n for n in names if n in df])  # asked, never given a design
     for name, choices in choices_of(spec).items():
         df[name] = df[name].map({c: float(i) for i, c in enumerate(choices)})
     return df.reset_index(drop=True)

@@ -317,10 +317,33 @@ class SurrogateSampler(BaseSampler):
         P = box.to_unit(np.array([[t.params[n] for n in box.names] for t in pending])) \
             if pending else np.empty((0, box.dim))
         u, mu = self._propose(box, table, model, clf, P)
+        u = self._fresh(study, trial, box, u, search_space)
         self._record(study, trial, "surrogate-explore" if self.exploring else "surrogate",
                      self._unwarp(mu))
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         return self._to_params(u, box, search_space)
+
+    def _fresh(self, study, trial, box, u, search_space) -> np.ndarray:
+        """``u``, or, when it repeats an evaluated or running design, the first of a few
+        random points around it (0.01 to 0.3 of the box, widening) that does not: a
+        deterministic objective learns nothing from a repeat. Seen in the chaos soak (a 2-D
+        campaign whose optimum is a box corner) and on a 2-D test function with a corner
+        optimum: 20 of 60 evaluations at the corner, values only (26 with gradients)."""
+        def repeats(v):
+            x = box.to_unit(np.array([[self._to_params(v, box, search_space)[n]
+                                       for n in box.names]], dtype=float))[0]
+            return self._repeats_a_design(study, trial, box, x)
+
+        if not repeats(u):
+            return u
+        for scale in (0.01, 0.03, 0.1, 0.3):
+            for _ in range(8):
+                v = np.clip(u + scale * self._rng.standard_normal(u.shape), 0.0, 1.0)
+                if not repeats(v):
+                    study._storage.set_trial_system_attr(trial._trial_id, "chicane:repeat_moved",
+                                                         scale)
+                    return v
+        return u
 
     def _gp_proposal(self, study, trial, box, model, how: str) -> dict | None:
         """Optuna's GPSampler proposes, on a shadow in-memory study that holds this study's

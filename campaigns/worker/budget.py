@@ -38,8 +38,9 @@ _PG_CLASS = 0x63686963 - 2**31  # "chic", as a signed int4: the first key of the
 
 
 def budget_used(study, corrupt: dict | None = None) -> int:
-    """Solves that count against the budget: finished (not interrupted and redone), running,
-    not refinements, not results found corrupted (those are solved again)."""
+    """Solves that count against the budget: finished (not interrupted and redone, not asked
+    and lost before a design was given), running, not refinements, not results found
+    corrupted (those are solved again)."""
     from ..folder import corrupt_trials, was_redone
 
     corrupt = corrupt_trials(study.user_attrs) if corrupt is None else corrupt
@@ -51,8 +52,8 @@ def budget_used(study, corrupt: dict | None = None) -> int:
             continue
         if t.state == TrialState.COMPLETE or t.state == TrialState.RUNNING:
             n += 1
-        elif t.state == TrialState.FAIL and not was_redone(t):
-            n += 1
+        elif t.state == TrialState.FAIL and not was_redone(t) and t.params:
+            n += 1  # (a trial asked but never given a design, its reply lost, solved nothing)
     return n
 
 

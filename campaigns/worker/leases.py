@@ -3,7 +3,8 @@
 Owns: the rule that judges a RUNNING trial dead (its processes are gone on this host, or its
 lease expired while the judge itself could see the storage) and the FAIL-and-re-queue of such a
 trial. May touch: the RUNNING trial's state and attributes, and the queue (one WAITING copy of
-the design, ``retry_of`` = the dead trial's number). The supervisor renews leases; this module
+the design, ``retry_of`` = the dead trial's number; at most ``MAX_REDO`` interruptions of one
+design in a row). The supervisor renews leases; this module
 only reads them.
 
 The FAIL is the arbitration: of a worker's late ``tell`` and a reaper, whoever finishes the
@@ -22,7 +23,26 @@ from optuna.trial import TrialState
 
 from .common import LEASE, STARTED, SUPERVISOR, WORKER, alive, host_name
 
-__all__ = ["fail_and_requeue", "reap_dead_trials"]
+__all__ = ["fail_and_requeue", "reap_dead_trials", "may_requeue", "requeue_attrs", "MAX_REDO"]
+
+#: a design whose solve was interrupted (its worker died, its result could not be stored) is
+#: queued again at most this many times in a row: a kill says nothing about the design, but a
+#: design that crashes the solver process every time must not be tried for ever
+MAX_REDO = 3
+
+
+def redo_depth(t) -> int:
+    """How many interrupted solves of this design came before trial ``t``."""
+    return int(t.user_attrs.get("redo", 1 if "retry_of" in t.user_attrs else 0))
+
+
+def may_requeue(t) -> bool:
+    return redo_depth(t) < MAX_REDO and len(t.params) > 0
+
+
+def requeue_attrs(t) -> dict:
+    """The user attributes of the queued copy of interrupted trial ``t``."""
+    return {"retry_of": t.number, "redo": redo_depth(t) + 1}
 
 
 def _has_retry(study, number: int) -> bool:
@@ -30,11 +50,12 @@ def _has_retry(study, number: int) -> bool:
 
 
 def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, gate=None) -> bool:
-    """FAIL running trial ``t`` with ``reason``; re-queue its design unless it was itself the
-    redo of an interrupted trial. False when another process finished it first. ``gate``: the
-    budget gate, held across both steps (acquired here unless the caller holds it)."""
+    """FAIL running trial ``t`` with ``reason``; re-queue its design unless it already was
+    interrupted ``MAX_REDO`` times in a row. False when another process finished it first.
+    ``gate``: the budget gate, held across both steps (acquired here unless the caller holds
+    it)."""
     storage = study._storage
-    again = requeue and "retry_of" not in t.user_attrs and len(t.params) > 0
+    again = requeue and may_requeue(t)
     if gate is not None:
         gate.acquire()
     try:
@@ -46,7 +67,7 @@ def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, gate=None) 
         except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
             return False  # finished meanwhile (told, or reaped by another worker)
         if again and not _has_retry(study, t.number):
-            study.enqueue_trial(dict(t.params), user_attrs={"retry_of": t.number},
+            study.enqueue_trial(dict(t.params), user_attrs=requeue_attrs(t),
                                 skip_if_exists=False)
         return True
     finally:

@@ -47,7 +47,7 @@ from .common import (
     host_name,
     setup_logging,
 )
-from .leases import reap_dead_trials
+from .leases import may_requeue, reap_dead_trials, requeue_attrs
 from .sampling import TimedSampler, distributions_of, make_campaign_sampler
 
 __all__ = ["child_main"]
@@ -163,6 +163,14 @@ class _Solver:
                                "claiming a solve against the budget")
             if trial is None:
                 break
+            if trial == "wait":
+                # the budget is spoken for, but by trials of other workers that may still die
+                # and be re-queued: stay (reaping) until they are finished. Our own last
+                # trial is reported first, or two waiting workers would wait on each other.
+                self._submit_deferred()
+                self._drain()
+                time.sleep(min(5.0, spec.lease_s / 3))
+                continue
             sampling_s = sampler.seconds
             t_claim = time.perf_counter()
             claim = {WORKER: self.me, SUPERVISOR: self.supervisor, STARTED: time.time(),
@@ -199,7 +207,7 @@ class _Solver:
             if isinstance(outcome.error, CampaignError):
                 # the solve ran but its result could not be stored (full disk, read-only
                 # folder): not the design's fault, so it is solved again once there is room
-                outcome.attrs["requeued"] = "retry_of" not in trial.user_attrs
+                outcome.attrs["requeued"] = may_requeue(trial)
             uploads = folder.take_uploads()
             self._drain()  # at most one report in flight: the previous trial's is done
             if outcome.error is not None:
@@ -218,9 +226,10 @@ class _Solver:
 
     def _claim_solve(self, study, sampler, dists):
         """The next trial, claimed against the budget; None when the budget or the deadline
-        is spent. The budget gate is held from the count until Optuna has created the trial
-        (the sampler's ``on_created`` hook releases it before the sampler runs), so no two
-        workers can both take the last slot."""
+        is spent; ``"wait"`` when the budget is spent only by counting trials other workers
+        are running (they may yet die and be re-queued). The budget gate is held from the
+        count until Optuna has created the trial (the sampler's ``on_created`` hook releases
+        it before the sampler runs), so no two workers can both take the last slot."""
         from ..folder import corrupt_trials
 
         folder = self.folder
@@ -232,7 +241,10 @@ class _Solver:
                 return None
             solves = folder.solves_budget(attrs)
             if solves is not None and budget_used(study, corrupt_trials(attrs)) >= solves:
-                return None
+                others = [t for t in study.get_trials(deepcopy=False,
+                                                      states=(TrialState.RUNNING,))
+                          if t.user_attrs.get(WORKER) != self.me]
+                return "wait" if others else None
             if self.claim_delay_s:  # test hook: a slow storage between the count and the ask
                 time.sleep(self.claim_delay_s)
             sampler.seconds = 0.0
@@ -268,7 +280,7 @@ class _Solver:
                 told = self._record(study, trial, outcome)
                 if told:
                     self.retry(lambda t=trial: study.enqueue_trial(
-                        dict(t.params), user_attrs={"retry_of": t.number},
+                        dict(t.params), user_attrs=requeue_attrs(t),
                         skip_if_exists=False), f"re-queueing trial {trial.number}")
             finally:
                 self.gate.release()
