@@ -291,3 +291,78 @@ def test_a_journal_with_an_unterminated_last_line_is_trimmed_when_opened(tmp_pat
     reread = optuna.load_study(study_name="j", storage=open_storage("", tmp_path))
     assert [t.value for t in reread.trials] == [t.value for t in study.trials]
     assert reread.user_attrs == {"after": 1}
+
+
+def _running_trial(study, params):
+    from optuna.distributions import FloatDistribution
+
+    t = study.ask({k: FloatDistribution(0.0, 1.0) for k in params} if params else None)
+    for k, v in params.items():
+        study._storage.set_trial_param(t._trial_id, k, v, FloatDistribution(0.0, 1.0))
+    return study._storage.get_trial(t._trial_id)
+
+
+def test_an_interrupted_design_is_requeued_once_per_interruption_at_most_three_times():
+    """A reaped trial's design is queued again exactly once (a second reaper of the same
+    trial finds it finished and backs off), the copy carries ``retry_of`` and its depth, and
+    after three interruptions in a row the design is not queued again (a design that kills
+    its solver every time must not be tried for ever)."""
+    from campaigns.worker.leases import MAX_REDO, fail_and_requeue
+
+    study = optuna.create_study()
+    t = _running_trial(study, {"a": 0.25, "b": 0.5})
+    assert fail_and_requeue(study, t, "worker died")
+    assert not fail_and_requeue(study, t, "worker died")  # already FAIL: no second copy
+    for depth in range(1, MAX_REDO + 1):
+        waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+        assert len(waiting) == 1
+        from optuna.distributions import FloatDistribution
+
+        redo = study.ask({k: FloatDistribution(0.0, 1.0) for k in "ab"})  # pops the copy
+        frozen = study._storage.get_trial(redo._trial_id)
+        assert frozen.user_attrs["redo"] == depth and frozen.params == {"a": 0.25, "b": 0.5}
+        assert fail_and_requeue(study, frozen, "worker died")
+    assert not study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+    last = study.trials[-1]
+    assert last.user_attrs["requeued"] is False and last.user_attrs["retry_of"] == \
+        study.trials[-2].number
+
+
+def test_budget_counts_solves_not_lost_asks_or_interruptions():
+    """What counts against the budget: completed, running and failed solves; not a trial
+    that was asked but never given a design (its reply lost), not an interrupted trial whose
+    design was queued again, not a result found corrupt."""
+    from campaigns.worker import budget_used
+    from campaigns.worker.leases import fail_and_requeue
+
+    study = optuna.create_study()
+    done = _running_trial(study, {"a": 0.1})
+    study.tell(done.number, 1.0)
+    failed = _running_trial(study, {"a": 0.2})
+    study.tell(failed.number, state=TrialState.FAIL)  # the design's own failure: counts
+    _running_trial(study, {"a": 0.3})  # running: counts
+    lost = _running_trial(study, {})  # asked, reply lost, reaped without a design
+    assert fail_and_requeue(study, lost, "trial was asked but never claimed (lost reply)")
+    killed = _running_trial(study, {"a": 0.4})
+    assert fail_and_requeue(study, killed, "worker died")  # re-queued: the copy counts later
+    assert budget_used(study) == 3
+    assert budget_used(study, corrupt={str(done.number): "checksum"}) == 2
+
+
+def test_a_popped_queued_design_whose_ask_was_lost_is_queued_again_as_it_was():
+    """An ask that popped a queued (re-queued) design and lost its reply leaves a RUNNING
+    trial without params; failing it queues the design again with its provenance, instead
+    of losing it."""
+    from optuna.distributions import FloatDistribution
+
+    from campaigns.worker.leases import fail_and_requeue
+
+    study = optuna.create_study()
+    study.enqueue_trial({"a": 0.75}, user_attrs={"retry_of": 7, "redo": 1})
+    popped = study.ask()  # no distributions: popped, never given its params
+    frozen = study._storage.get_trial(popped._trial_id)
+    assert frozen.params == {}
+    assert fail_and_requeue(study, frozen, "trial was asked, but the reply was lost")
+    again = study.ask({"a": FloatDistribution(0.0, 1.0)})
+    assert again.params == {"a": 0.75}
+    assert again.user_attrs == {"retry_of": 7, "redo": 1}

@@ -313,3 +313,18 @@ def test_a_gp_proposal_that_repeats_an_evaluated_design_is_replaced(monkeypatch)
     u_new = box.to_unit(np.array([[trial.params[n] for n in box.names]]))[0]
     u_old = box.to_unit(np.array([[old[n] for n in box.names]]))[0]
     assert np.linalg.norm(u_new - u_old) > 1e-3
+
+
+def test_the_sampler_does_not_repeat_a_design_at_a_box_corner_optimum():
+    """A deterministic objective learns nothing from a repeated design. On a 2-D function
+    whose optimum is a corner of the box the sampler's own proposals (and GP-EI's) kept
+    landing on the corner: 20 of 60 evaluations at one design before proposals that repeat
+    an evaluated design were moved. Now every design differs, and the corner is still found
+    (its value 0 within 1e-3: the function rises 0.3 per unit along the first variable)."""
+    def f(p):
+        return 0.3 * (p["a"] - 6.0) + 0.05 * (p["a"] - 6.0) ** 2 + 0.1 * (p["b"] - 2.0) ** 2
+
+    study = explore.minimize(f, {"a": (6.0, 10.0), "b": (2.0, 5.0)}, 40, seed=0)
+    keys = [tuple(sorted(t.params.items())) for t in study.trials]
+    assert len(set(keys)) == len(keys)
+    assert study.best_value < 1e-3

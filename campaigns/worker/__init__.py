@@ -21,7 +21,7 @@ that is no longer renewed; before each claim every solver process reaps such tri
 host when neither process is alive (at once), on any host when the lease has expired and the
 reaper itself has been connected to the storage for a whole lease (so an outage that stopped
 renewals everywhere is not mistaken for death). A reaped trial is FAIL with the reason and its
-design re-queued once.
+design re-queued (at most three interruptions of one design in a row).
 
 Storage calls of both processes are retried through outages (:func:`campaigns.storage.retrying`;
 ``[storage] outage_s`` in the spec, default 600 s); a longer outage stops the worker with a

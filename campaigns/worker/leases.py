@@ -56,19 +56,26 @@ def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, gate=None) 
     it)."""
     storage = study._storage
     again = requeue and may_requeue(t)
+    # a queued design that was popped but never given (its ask's reply was lost): queued
+    # again as it was, since nothing was solved
+    popped = None if t.params else t.system_attrs.get("fixed_params")
     if gate is not None:
         gate.acquire()
     try:
         try:
             storage.set_trial_user_attr(t._trial_id, "fail_reason", reason)
             storage.set_trial_user_attr(t._trial_id, "reaped", True)
-            storage.set_trial_user_attr(t._trial_id, "requeued", again)
+            storage.set_trial_user_attr(t._trial_id, "requeued", again or bool(popped))
             storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
         except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
             return False  # finished meanwhile (told, or reaped by another worker)
         if again and not _has_retry(study, t.number):
             study.enqueue_trial(dict(t.params), user_attrs=requeue_attrs(t),
                                 skip_if_exists=False)
+        elif popped:
+            keep = {k: t.user_attrs[k] for k in ("retry_of", "redo", "resolve_of")
+                    if k in t.user_attrs}
+            study.enqueue_trial(dict(popped), user_attrs=keep, skip_if_exists=False)
         return True
     finally:
         if gate is not None:

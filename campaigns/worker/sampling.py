@@ -33,10 +33,10 @@ def distributions_of(spec) -> dict:
 class TimedSampler(optuna.samplers.BaseSampler):
     """Delegates to a sampler and adds up the time spent in it (for the per-trial ledger).
 
-    ``on_created``, when set, is called (once, then cleared) as soon as Optuna has created the
-    trial in the storage and before it samples: Optuna calls ``before_trial`` right after
-    ``create_new_trial`` (or after it popped a queued trial), and samples lazily after that.
-    The budget gate releases its lock there.
+    ``on_created``, when set, is called (once, then cleared, with the new frozen trial) as
+    soon as Optuna has created the trial in the storage and before it samples: Optuna calls
+    ``before_trial`` right after ``create_new_trial`` (or after it popped a queued trial), and
+    samples lazily after that. The budget gate releases its lock there.
     """
 
     def __init__(self, inner):
@@ -63,7 +63,7 @@ class TimedSampler(optuna.samplers.BaseSampler):
     def before_trial(self, study, trial):
         hook, self.on_created = self.on_created, None
         if hook is not None:
-            hook()
+            hook(trial)
         return self._timed(self.inner.before_trial, study, trial)
 
     def after_trial(self, study, trial, state, values):

@@ -47,7 +47,7 @@ from .common import (
     host_name,
     setup_logging,
 )
-from .leases import may_requeue, reap_dead_trials, requeue_attrs
+from .leases import fail_and_requeue, may_requeue, reap_dead_trials, requeue_attrs
 from .sampling import TimedSampler, distributions_of, make_campaign_sampler
 
 __all__ = ["child_main"]
@@ -100,6 +100,7 @@ class _Solver:
         self.stop = False
         self.fault = os.environ.get("CHICANE_FAULT", "")
         self.claim_delay_s = float(os.environ.get("CHICANE_CLAIM_DELAY_S") or 0.0)
+        self._asking = None  # the trial of an ask in progress (failed if its reply is lost)
         self.ledger = self.folder.root / "logs" / f"ledger-{host_name()}-{os.getpid()}.jsonl"
 
     def retry(self, fn, what):
@@ -233,6 +234,19 @@ class _Solver:
         from ..folder import corrupt_trials
 
         folder = self.folder
+        if self._asking is not None:
+            # the last ask created its trial, then lost its reply (a storage outage while the
+            # sampler read the study): fail that trial now rather than leave it to be reaped
+            # minutes later (it has no design, so it never counts against the budget)
+            orphan, self._asking = self._asking, None
+            fail_and_requeue(study, orphan, "trial was asked, but the reply was lost in a "
+                             "storage outage; failed by the worker that asked", requeue=False,
+                             gate=self.gate)
+
+        def created(frozen):
+            self.gate.release()
+            self._asking = frozen
+
         self.gate.acquire()
         try:
             attrs = study.user_attrs
@@ -248,8 +262,10 @@ class _Solver:
             if self.claim_delay_s:  # test hook: a slow storage between the count and the ask
                 time.sleep(self.claim_delay_s)
             sampler.seconds = 0.0
-            sampler.on_created = self.gate.release
-            return study.ask(dists)
+            sampler.on_created = created
+            trial = study.ask(dists)
+            self._asking = None
+            return trial
         finally:
             sampler.on_created = None
             self.gate.release()

@@ -5,7 +5,7 @@ crash, at most three crashes in a row), the leases of the trials it runs (renewe
 ``lease_s / 3`` from this process, so a long IPOPT call never starves them) and the record of
 a trial its solver process could not finish: the trial is reported from its checked local
 result when the solve had finished, otherwise FAIL with the reason (time limit, exit status)
-and, after a crash, its design re-queued once (under the budget gate, :mod:`.budget`). May
+and, after a crash, its design re-queued (under the budget gate, :mod:`.budget`). May
 touch: only the trials its own solver process announced on the pipe. SIGTERM is forwarded:
 the solver process stops after the running solve.
 
