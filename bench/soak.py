@@ -98,7 +98,11 @@ class Soak:
     def setup(self) -> None:
         disk = self.base / "disk"
         disk.mkdir()
-        ok = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={self.args.disk_mb}m", "tmpfs",
+        # the campaign itself grows ~0.17 MB per solve (its local result copies and logs) at up
+        # to ~50 solves a minute here: the disk must not fill without the fault (256 MB for 5
+        # minutes, 3.6 GB for 2 hours)
+        mb = self.args.disk_mb or max(256, int(30 * self.args.minutes))
+        ok = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={mb}m", "tmpfs",
                              str(disk)], capture_output=True).returncode == 0
         self.mount = disk if ok else None
         if not ok:
@@ -428,7 +432,9 @@ def main(argv=None) -> int:
     ap.add_argument("--kill-min", type=float, default=30.0)
     ap.add_argument("--kill-max", type=float, default=120.0)
     ap.add_argument("--lease-s", type=float, default=60.0)
-    ap.add_argument("--disk-mb", type=int, default=256)
+    ap.add_argument("--disk-mb", type=int, default=None,
+                    help="size of the campaign's tmpfs (default 30 MB per minute of chaos, at "
+                         "least 256)")
     ap.add_argument("--require", default="", help="minimum faults, e.g. kill=40,restart=3")
     ap.add_argument("--out", default=None)
     ap.add_argument("--keep", action="store_true",

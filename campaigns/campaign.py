@@ -261,14 +261,29 @@ def lap_outliers(y: np.ndarray) -> np.ndarray:
     return y > q3 + 3.0 * max(q3 - q1, 1e-9)
 
 
+# The report's surrogates learn from at most REGRESSION_ROWS_MAX feasible solves (a seeded
+# random subset beyond it), and the exact GPs among the candidates from at most GEK_MAX data
+# (values plus gradient components, the sampler's own limit) or GP_ROWS_MAX rows
+# (:func:`surrogates.table.at_most`). Measured 5-fold cross-validations in 2-D with gradients
+# (one thread, on a machine loaded by a soak): GEK 24 s on 200 rows and 129 s on 400, growing
+# as n^3; the values-only GP 242 s on 500 rows and 838 s on 1000; the deep ensemble 395 s on
+# 500 rows, growing as n. Without the limits the report of a ~5000-solve campaign (a 2-hour
+# chaos soak) would have run for hours; a random subset of a campaign's solves is densest
+# where the sampler searched most, around the best designs.
+REGRESSION_ROWS_MAX = 800
+GP_ROWS_MAX = 400
+
+
 def _candidate(kind: str, box, spec):
     import surrogates as S  # noqa: N812
 
     if kind == "deep-ensemble":
         return S.DeepEnsemble(box, target=TARGET, seed=spec.seed, **dict(spec.surrogate))
     if kind == "gradient-gp":
-        return S.GradientGP(box, target=TARGET, seed=spec.seed)
-    return S.GaussianProcessSurrogate(box, target=TARGET, seed=spec.seed)
+        from explore.sampler import GEK_MAX
+
+        return S.GradientGP(box, target=TARGET, seed=spec.seed, max_data=GEK_MAX)
+    return S.GaussianProcessSurrogate(box, target=TARGET, seed=spec.seed, max_rows=GP_ROWS_MAX)
 
 
 def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
@@ -277,10 +292,12 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     With at least 10 feasible solves every kind of :data:`SURROGATE_CANDIDATES` is
     cross-validated (5 folds, the same folds for all) and the one with the best R2 is saved
     as ``surrogates/lap_time.npz`` for the report and what-if; laps beyond
-    :func:`lap_outliers` are left out of the regression. The deep ensemble is also exported
-    numpy-only (``lap_time.lite.npz``) so that a what-if answered by it needs no torch. Files
-    are ``.npz`` + JSON, never pickle. Returns the chosen model's cross-validation (with the
-    candidates' scores under ``"candidates"``), or None with too few solves.
+    :func:`lap_outliers` are left out of the regression, which uses at most
+    :data:`REGRESSION_ROWS_MAX` feasible solves (a seeded random subset), and the exact GPs at
+    most ``explore.sampler.GEK_MAX`` data (GEK) or :data:`GP_ROWS_MAX` rows. The deep ensemble is
+    also exported numpy-only (``lap_time.lite.npz``) so that a what-if answered by it needs no
+    torch. Files are ``.npz`` + JSON, never pickle. Returns the chosen model's cross-validation
+    (with the candidates' scores under ``"candidates"``), or None with too few solves.
     """
     import surrogates as S  # noqa: N812
 
@@ -296,6 +313,10 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     outlier = np.zeros(len(data), dtype=bool)
     outlier[np.flatnonzero(data["feasible"].to_numpy())] = lap_outliers(feas[TARGET].to_numpy())
     regression = data[~outlier]
+    feasible_rows = regression[regression["feasible"]]
+    n_usable = len(feasible_rows)
+    if n_usable > REGRESSION_ROWS_MAX:
+        regression = feasible_rows.sample(n=REGRESSION_ROWS_MAX, random_state=spec.seed)
     n_reg = int(regression["feasible"].sum())
     outlier_trials = [int(t) for t in data.loc[outlier, "trial"]]
     scores: dict = {}
@@ -321,6 +342,8 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
                                                           "coverage90")}
                                     for k, v in scores.items()}
     validation["outlier_trials"] = outlier_trials
+    if n_usable > n_reg:
+        validation["sampled_from"] = n_usable  # the feasible solves the subset was drawn from
     out = folder.root / "surrogates"
     model.save(out / "lap_time.npz", validation=validation)
     clf.save(out / "feasibility.npz")

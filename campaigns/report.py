@@ -228,8 +228,10 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     if model is None:
         parts.append("<p>Too few feasible solves to train a surrogate.</p>")
     elif cv and "r2" in cv:
+        drawn = (f" (a random {cv['n']} of {cv['sampled_from']}: the report's surrogates "
+                 "learn from a bounded subset)") if cv.get("sampled_from") else ""
         parts.append(f"<p>Chosen by {cv['folds']}-fold cross-validation on {cv['n']} feasible "
-                     f"solves: <b>{html.escape(model.kind)}</b> (gradients "
+                     f"solves{drawn}: <b>{html.escape(model.kind)}</b> (gradients "
                      f"{'used' if model.metadata.get('used_gradients') else 'not used'}): "
                      f"R<sup>2</sup> {cv['r2']:.4f}, RMSE {cv['rmse']:.4g} s, Kendall tau "
                      f"{cv['kendall_tau']:.3f}, 90% interval coverage "

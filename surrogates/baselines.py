@@ -12,7 +12,7 @@ from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 
 from .base import Z90, Surrogate
 from .box import DesignBox, SurrogateError
-from .table import TrainingData
+from .table import TrainingData, at_most
 
 __all__ = ["GaussianProcessSurrogate", "GradientBoostingSurrogate"]
 
@@ -28,11 +28,17 @@ def _check(kind: str, params: dict, defaults: dict) -> dict:
 class GaussianProcessSurrogate(Surrogate):
     """GP with an ARD Matern-5/2 kernel (plus a small white-noise term) on the unit box.
 
-    Settings: nu=2.5, n_restarts=3, seed=0. Gradients of the mean by central differences.
+    Settings: nu=2.5, n_restarts=3, seed=0, max_rows=None (beyond it the fit uses a seeded
+    random subset of the rows, :func:`surrogates.table.at_most`; None uses all). Gradients of
+    the mean by central differences.
+
+    The fit costs O(n^3) per likelihood evaluation: a 5-fold cross-validation in 2-D took 78 s
+    on 250 rows and 242 s on 500 (one thread, on a loaded machine), so a campaign of
+    thousands of solves needs ``max_rows``.
     """
 
     kind = "gaussian-process"
-    _DEFAULTS = dict(nu=2.5, n_restarts=3, seed=0)
+    _DEFAULTS = dict(nu=2.5, n_restarts=3, seed=0, max_rows=None)
 
     def __init__(self, box: DesignBox, **kwargs):
         base = {k: kwargs.pop(k) for k in ("target", "gradients", "feasible_column") if k in kwargs}
@@ -45,6 +51,11 @@ class GaussianProcessSurrogate(Surrogate):
         ) + WhiteKernel(1e-6, (1e-10, 1e-1))
 
     def _fit(self, data: TrainingData) -> None:
+        cap = self.params.get("max_rows")
+        if cap is not None:
+            n_all = len(data.y)
+            data = at_most(data, int(cap), int(self.params["seed"]))
+            self.metadata["rows_used"] = [len(data.y), n_all]
         self.model = GaussianProcessRegressor(
             self._kernel(), normalize_y=True, n_restarts_optimizer=int(self.params["n_restarts"]),
             random_state=int(self.params["seed"]))

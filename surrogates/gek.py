@@ -25,17 +25,23 @@ import torch
 
 from .base import Surrogate
 from .box import DesignBox, SurrogateError
-from .table import TrainingData
+from .table import TrainingData, at_most
 
 __all__ = ["GradientGP"]
 
-_DEFAULTS = dict(steps=80, lr=0.05, seed=0, init=None, warm_steps=None)
+_DEFAULTS = dict(steps=80, lr=0.05, seed=0, init=None, warm_steps=None, max_data=None)
 
 
 class GradientGP(Surrogate):
     """GEK on the unit box. Settings: steps=80 (Adam steps on the hyperparameters), lr=0.05,
     seed=0, init=None (hyperparameters of a previous fit to start from: fewer steps needed),
-    warm_steps=None (the steps from ``init``; default max(10, steps // 4))."""
+    warm_steps=None (the steps from ``init``; default max(10, steps // 4)), max_data=None (at
+    most this many values plus gradient components, n (d + 1): beyond it the fit uses a seeded
+    random subset of the rows, :func:`surrogates.table.at_most`; None conditions on all).
+
+    The cost of a fit grows as (n (d + 1))^3: a 5-fold cross-validation in 2-D took 9 s on 100
+    rows, 24 s on 200 and 129 s on 400 (one thread, on a loaded machine), so a campaign of
+    thousands of solves needs ``max_data``."""
 
     kind = "gradient-gp"
 
@@ -91,6 +97,12 @@ class GradientGP(Surrogate):
 
     def _fit(self, data: TrainingData) -> None:
         torch.manual_seed(int(self.params["seed"]))
+        cap = self.params.get("max_data")
+        if cap is not None:
+            per_row = 1 + (data.U.shape[1] if data.G is not None else 0)
+            n_all = len(data.y)
+            data = at_most(data, max(int(cap) // per_row, 1), int(self.params["seed"]))
+            self.metadata["rows_used"] = [len(data.y), n_all]
         U = torch.as_tensor(data.U, dtype=torch.float64)
         n, d = U.shape
         self.y_mean = float(np.mean(data.y))

@@ -10,7 +10,8 @@ import pandas as pd
 
 from .box import DesignBox, SurrogateError
 
-__all__ = ["gradient_column", "TrainingData", "prepare_regression", "prepare_classification"]
+__all__ = ["gradient_column", "TrainingData", "prepare_regression", "prepare_classification",
+           "at_most"]
 
 
 def gradient_column(target: str, name: str) -> str:
@@ -32,6 +33,21 @@ def _digest(*arrays) -> str:
         if a is not None:
             h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
     return h.hexdigest()
+
+
+def at_most(data: TrainingData, rows: int | None, seed: int = 0) -> TrainingData:
+    """``data``, or a uniformly random subset of ``rows`` of its rows (seeded, so the same
+    table always gives the same subset) when it has more. For the exact GPs, whose fit costs
+    O(n^3) and whose memory grows as n^2: the model stays a deterministic function of the
+    whole table, and ``digest`` still names the whole table."""
+    n = len(data.y)
+    if rows is None or n <= rows:
+        return data
+    if rows < 1:
+        raise SurrogateError(f"a training subset needs at least 1 row, but got rows={rows}")
+    keep = np.sort(np.random.default_rng(seed).choice(n, int(rows), replace=False))
+    return TrainingData(U=data.U[keep], y=data.y[keep],
+                        G=None if data.G is None else data.G[keep], digest=data.digest)
 
 
 def _check_frame(df, what: str) -> pd.DataFrame:

@@ -170,6 +170,26 @@ def test_surrogate_and_whatif_on_a_known_function(synthetic):
         whatif(folder.root, gear_ratio=20.0)
 
 
+def test_report_surrogates_learn_from_a_bounded_random_subset(synthetic, tmp_path, monkeypatch):
+    """The report's surrogates cost grows with the solves (the exact GPs as n^3), so beyond
+    REGRESSION_ROWS_MAX feasible solves they learn from a seeded random subset, and the
+    cross-validation says so. Limits lowered to 25 rows (15 for the GP) on the 40 analytic
+    results: the model is still good (the smooth 3-D quadratic, R2 > 0.95 as with all 40)."""
+    import campaigns.campaign as campaign_module
+    from campaigns.report import write_report
+
+    folder, study, _ = synthetic
+    capped = CampaignFolder.create_or_open(folder.spec, tmp_path / "capped")
+    target = optuna.load_study(study_name="syn", storage=capped.storage())
+    target.add_trials(study.get_trials(deepcopy=False))
+    monkeypatch.setattr(campaign_module, "REGRESSION_ROWS_MAX", 25)
+    monkeypatch.setattr(campaign_module, "GP_ROWS_MAX", 15)
+    validation = train_surrogates(capped, target)
+    assert validation["n"] == 25 and validation["sampled_from"] == 40
+    assert validation["r2"] > 0.95
+    assert "a random 25 of 40" in (write_report(capped.root, solve_preset=False)).read_text()
+
+
 def test_whatif_command_line_json(synthetic):
     folder, _, _ = synthetic
     proc = subprocess.run([sys.executable, "-m", "campaigns.cli", "whatif", str(folder.root),

@@ -384,3 +384,26 @@ def test_gp_leave_one_out_residuals_equal_refits_without_each_row():
         pred = K[i, keep] @ np.linalg.solve(K[np.ix_(keep, keep)], z[keep])
         assert res[i] == pytest.approx((z[i] - pred) * sd, abs=1e-6 * np.ptp(y))
     assert gp.loo_rmse() == pytest.approx(float(np.sqrt(np.mean(res**2))))
+
+
+def test_exact_gps_fit_a_seeded_subset_beyond_their_cap():
+    """An exact GP costs O(n^3), so beyond ``max_rows`` (GP) or ``max_data`` (GEK: values plus
+    gradient components) it fits a seeded random subset of the rows. The subset has the stated
+    size, is the same on a second fit of the same table (identical predictions), and is drawn
+    from the whole table, so OTL (6-D) is still learned over the whole box: held-out R2 at
+    least 0.995 from 40 value-only rows and 0.99 from 20 rows with gradients (the GEK's 140
+    data); measured 0.999 for both. A subset of the best rows instead (a local model) fails
+    both: 0.969 and 0.892."""
+    box, df = table("otl", 200, seed=3, grads=True)
+    X, y = held_out("otl")
+    gp = S.GaussianProcessSurrogate(box, target="y", gradients=False, max_rows=40).fit(df)
+    again = S.GaussianProcessSurrogate(box, target="y", gradients=False, max_rows=40).fit(df)
+    assert gp.metadata["rows_used"] == [40, 200] and len(gp._train[1]) == 40
+    assert np.array_equal(gp.predict(X[:50])[0], again.predict(X[:50])[0])
+    assert S.metrics(y, *gp.predict(X))["r2"] >= 0.995
+    gek = S.GradientGP(box, target="y", max_data=140).fit(df)
+    assert gek.metadata["rows_used"] == [20, 200] and gek._U.shape[0] == 20
+    assert S.metrics(y, *gek.predict(X))["r2"] >= 0.99
+    # below the cap, or without one, every row is used
+    assert "rows_used" not in S.GaussianProcessSurrogate(box, target="y").fit(df.head(30)).metadata
+    assert S.GradientGP(box, target="y", max_data=10_000).fit(df.head(30))._U.shape[0] == 30
