@@ -54,6 +54,16 @@ def is_journal(url: str) -> bool:
     return not url or url.startswith("journal:") or url.endswith(".journal")
 
 
+def journal_path(url: str, folder: Path | None = None) -> Path:
+    """The journal file of a journal ``url`` (``journal:PATH``, ``journal://PATH`` or
+    ``PATH.journal``); for an empty one, ``study.journal`` in ``folder``."""
+    if not url:
+        if folder is None:
+            raise CampaignError("no storage URL and no campaign folder to put one in")
+        return Path(folder) / "study.journal"
+    return Path(url.removeprefix("journal:").removeprefix("//"))
+
+
 def is_postgres(url: str) -> bool:
     return url.split(":", 1)[0].split("+", 1)[0] in ("postgresql", "postgres")
 
@@ -170,19 +180,31 @@ def _journal_backend(path: str):
     """
     import json
     import os
+    from contextlib import contextmanager
 
-    from optuna.storages.journal import JournalFileBackend
-    from optuna.storages.journal._file import get_lock_file
+    from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 
     from .folder import _write_error
 
     class SafeJournalFileBackend(JournalFileBackend):
         def __init__(self, file_path: str) -> None:
-            super().__init__(file_path)
+            # Optuna's default lock (a symlink beside the file), made here so that this class
+            # holds it through the lock's public acquire/release
+            self._path = file_path
+            self._append_lock = JournalFileSymlinkLock(file_path)
+            super().__init__(file_path, lock_obj=self._append_lock)
             self._trim_torn_tail()
 
+        @contextmanager
+        def _locked(self):
+            self._append_lock.acquire()
+            try:
+                yield
+            finally:
+                self._append_lock.release()
+
         def _trim_torn_tail(self) -> None:
-            with open(self._file_path, "rb") as fh:
+            with open(self._path, "rb") as fh:
                 fh.seek(0, os.SEEK_END)
                 size = fh.tell()
                 if size == 0:
@@ -190,21 +212,21 @@ def _journal_backend(path: str):
                 fh.seek(size - 1)
                 if fh.read(1) == b"\n":
                     return
-            with get_lock_file(self._lock), open(self._file_path, "r+b") as fh:
+            with self._locked(), open(self._path, "r+b") as fh:
                 data = fh.read()
                 keep = data.rfind(b"\n") + 1
                 if keep == len(data):
                     return
                 fh.truncate(keep)
             log.warning("journal %s: dropped an unterminated last line of %d bytes (a write "
-                        "that never completed)", self._file_path, len(data) - keep)
+                        "that never completed)", self._path, len(data) - keep)
 
         def append_logs(self, logs) -> None:
             data = ("\n".join(json.dumps(x, separators=(",", ":")) for x in logs)
                     + "\n").encode("utf-8")
             try:
-                with get_lock_file(self._lock):
-                    fd = os.open(self._file_path, os.O_WRONLY | os.O_APPEND)
+                with self._locked():
+                    fd = os.open(self._path, os.O_WRONLY | os.O_APPEND)
                     try:
                         size = os.fstat(fd).st_size
                         try:
@@ -218,7 +240,7 @@ def _journal_backend(path: str):
                     finally:
                         os.close(fd)
             except OSError as exc:
-                raise _write_error(self._file_path, exc) from None
+                raise _write_error(self._path, exc) from None
 
     return SafeJournalFileBackend(path)
 
@@ -240,11 +262,9 @@ def open_storage(url: str, folder: Path | None = None, *, create: bool = False):
 
     try:
         if not url:
-            if folder is None:
-                raise CampaignError("no storage URL and no campaign folder to put one in")
-            return JournalStorage(_journal_backend(str(Path(folder) / "study.journal")))
+            return JournalStorage(_journal_backend(str(journal_path(url, folder))))
         if is_journal(url):
-            path = Path(url.removeprefix("journal:").removeprefix("//"))
+            path = journal_path(url)
             if not path.parent.is_dir():
                 raise CampaignError(f"storage {url!r}: folder {str(path.parent)!r} does not exist")
             return JournalStorage(_journal_backend(str(path)))

@@ -222,8 +222,25 @@ gate.release()
 
 
 def _gate_child(root, url, mode):
-    return subprocess.Popen([sys.executable, "-c", _GATE_CHILD, str(root), url, mode],
+    """The child process, with ``.next_line()``: its next output line, read by a thread, or a
+    test failure after 120 s (a lock that is never released fails the test, never hangs it)."""
+    import queue
+    import threading
+
+    proc = subprocess.Popen([sys.executable, "-c", _GATE_CHILD, str(root), url, mode],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(ln) for ln in proc.stdout], daemon=True).start()
+
+    def next_line(timeout: float = 120.0) -> str:
+        try:
+            return lines.get(timeout=timeout)
+        except queue.Empty:
+            proc.kill()
+            pytest.fail(f"budget-lock child ({mode}): no output within {timeout:g} s")
+
+    proc.next_line = next_line
+    return proc
 
 
 def test_budget_gate_excludes_other_processes_and_dies_with_its_holder(tmp_path, storage_url):
@@ -238,21 +255,21 @@ def test_budget_gate_excludes_other_processes_and_dies_with_its_holder(tmp_path,
     gate = BudgetGate(folder, folder.spec.name)
     gate.acquire()
     other = _gate_child(root, storage_url, "release")
-    assert other.stdout.readline().strip() == "waiting"
+    assert other.next_line().strip() == "waiting"
     time.sleep(2.0)  # long enough for the other process to have taken a free lock
     released_at = time.time()
     gate.release()
-    got_at = float(other.stdout.readline())
+    got_at = float(other.next_line())
     assert other.wait(timeout=60) == 0, other.stderr.read()
     assert got_at >= released_at  # it waited for the release
     holder = _gate_child(root, storage_url, "hold")
-    assert holder.stdout.readline().strip() == "waiting"
-    float(holder.stdout.readline())  # holds it now
+    assert holder.next_line().strip() == "waiting"
+    float(holder.next_line())  # holds it now
     holder.kill()
     holder.wait()
     waiter = _gate_child(root, storage_url, "release")
-    assert waiter.stdout.readline().strip() == "waiting"
-    float(waiter.stdout.readline())  # acquired after the holder died
+    assert waiter.next_line().strip() == "waiting"
+    float(waiter.next_line())  # acquired after the holder died
     assert waiter.wait(timeout=60) == 0, waiter.stderr.read()
     gate.close()
 

@@ -23,13 +23,12 @@ from __future__ import annotations
 import logging
 import os
 import zlib
-from contextlib import contextmanager
 from pathlib import Path
 
 from optuna.trial import TrialState
 
 from ..errors import CampaignError
-from ..storage import is_journal, is_postgres, sqlalchemy_url
+from ..storage import is_journal, is_postgres, journal_path, sqlalchemy_url
 
 __all__ = ["budget_used", "BudgetGate"]
 
@@ -60,10 +59,9 @@ def budget_used(study, corrupt: dict | None = None) -> int:
 def lock_file_of(folder) -> Path:
     """The file the journal's and SQLite's budget lock is taken on: beside the storage file."""
     url = folder.storage_url
-    if not url:
-        return folder.root / "study.journal.budget-lock"
     if is_journal(url):
-        return Path(url.removeprefix("journal:").removeprefix("//") + ".budget-lock")
+        path = journal_path(url, folder.root)
+        return path.with_name(path.name + ".budget-lock")
     if url.startswith("sqlite:///"):
         return Path(url.removeprefix("sqlite:///") + ".budget-lock")
     return folder.root / "budget-lock"
@@ -86,6 +84,7 @@ class BudgetGate:
         self._engine = None
         self._conn = None
         self._path = None if is_postgres(self.url) else lock_file_of(folder)
+        self._key = {"a": _PG_CLASS, "b": zlib.crc32(study_name.encode()) - 2**31}
 
     # -- PostgreSQL ------------------------------------------------------------------------------
     def _pg_acquire(self) -> None:
@@ -97,10 +96,8 @@ class BudgetGate:
                 connect_args={"connect_timeout": 10, "application_name": "chicane-budget"})
         if self._conn is None:
             self._conn = self._engine.connect()
-        key = zlib.crc32(self.name.encode()) - 2**31
         try:
-            self._conn.execute(sa.text("SELECT pg_advisory_lock(:a, :b)"),
-                               {"a": _PG_CLASS, "b": key})
+            self._conn.execute(sa.text("SELECT pg_advisory_lock(:a, :b)"), self._key)
             self._conn.commit()
         except Exception:
             self._drop_conn()
@@ -111,10 +108,8 @@ class BudgetGate:
 
         if self._conn is None:
             return
-        key = zlib.crc32(self.name.encode()) - 2**31
         try:
-            self._conn.execute(sa.text("SELECT pg_advisory_unlock(:a, :b)"),
-                               {"a": _PG_CLASS, "b": key})
+            self._conn.execute(sa.text("SELECT pg_advisory_unlock(:a, :b)"), self._key)
             self._conn.commit()
         except Exception as exc:  # noqa: BLE001 - the connection is gone, and the lock with it
             log.info("budget lock: connection lost on release (%s)", type(exc).__name__)
@@ -163,14 +158,6 @@ class BudgetGate:
     def release_all(self) -> None:
         if self._depth:
             self._depth = 1
-            self.release()
-
-    @contextmanager
-    def held(self):
-        self.acquire()
-        try:
-            yield self
-        finally:
             self.release()
 
     def close(self) -> None:
