@@ -262,16 +262,14 @@ def lap_outliers(y: np.ndarray) -> np.ndarray:
 
 
 # The report's surrogates learn from at most REGRESSION_ROWS_MAX feasible solves (a seeded
-# random subset beyond it), and the exact GPs among the candidates from at most GEK_MAX data
-# (values plus gradient components, the sampler's own limit) or GP_ROWS_MAX rows
-# (:func:`surrogates.table.at_most`). Measured 5-fold cross-validations in 2-D with gradients
-# (one thread, on a machine loaded by a soak): GEK 24 s on 200 rows and 129 s on 400, growing
-# as n^3; the values-only GP 242 s on 500 rows and 838 s on 1000; the deep ensemble 395 s on
-# 500 rows, growing as n. Without the limits the report of a ~5000-solve campaign (a 2-hour
-# chaos soak) would have run for hours; a random subset of a campaign's solves is densest
-# where the sampler searched most, around the best designs.
-REGRESSION_ROWS_MAX = 800
-GP_ROWS_MAX = 400
+# random subset beyond it; :func:`surrogates.table.at_most` for the GEK, which conditions on
+# at most GEK_MAX values plus gradient components, the sampler's own limit). Measured 5-fold
+# cross-validations in 2-D with gradients (one thread, on a machine loaded by a soak): GEK
+# 24 s on 200 rows and 129 s on 400, growing as n^3; the values-only GP 242 s on 500 rows and
+# 838 s on 1000; the deep ensemble 395 s on 500 rows, growing as n. Without the limit the
+# report of a ~5000-solve campaign (a 2-hour chaos soak) would have run for hours. A random
+# subset of a campaign's solves is densest where the sampler searched most, near the best.
+REGRESSION_ROWS_MAX = 400
 
 
 def _candidate(kind: str, box, spec):
@@ -283,7 +281,7 @@ def _candidate(kind: str, box, spec):
         from explore.sampler import GEK_MAX
 
         return S.GradientGP(box, target=TARGET, seed=spec.seed, max_data=GEK_MAX)
-    return S.GaussianProcessSurrogate(box, target=TARGET, seed=spec.seed, max_rows=GP_ROWS_MAX)
+    return S.GaussianProcessSurrogate(box, target=TARGET, seed=spec.seed)
 
 
 def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
@@ -293,8 +291,8 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     cross-validated (5 folds, the same folds for all) and the one with the best R2 is saved
     as ``surrogates/lap_time.npz`` for the report and what-if; laps beyond
     :func:`lap_outliers` are left out of the regression, which uses at most
-    :data:`REGRESSION_ROWS_MAX` feasible solves (a seeded random subset), and the exact GPs at
-    most ``explore.sampler.GEK_MAX`` data (GEK) or :data:`GP_ROWS_MAX` rows. The deep ensemble is
+    :data:`REGRESSION_ROWS_MAX` feasible solves (a seeded random subset), and the GEK at most
+    ``explore.sampler.GEK_MAX`` values plus gradient components. The deep ensemble is
     also exported numpy-only (``lap_time.lite.npz``) so that a what-if answered by it needs no
     torch. Files are ``.npz`` + JSON, never pickle. Returns the chosen model's cross-validation
     (with the candidates' scores under ``"candidates"``), or None with too few solves.

@@ -171,9 +171,9 @@ def test_surrogate_and_whatif_on_a_known_function(synthetic):
 
 
 def test_report_surrogates_learn_from_a_bounded_random_subset(synthetic, tmp_path, monkeypatch):
-    """The report's surrogates cost grows with the solves (the exact GPs as n^3), so beyond
+    """The report's surrogates cost more with every solve (the exact GPs as n^3), so beyond
     REGRESSION_ROWS_MAX feasible solves they learn from a seeded random subset, and the
-    cross-validation says so. Limits lowered to 25 rows (15 for the GP) on the 40 analytic
+    cross-validation says so. The limit lowered to 25 rows on the 40 analytic
     results: the model is still good (the smooth 3-D quadratic, R2 > 0.95 as with all 40)."""
     import campaigns.campaign as campaign_module
     from campaigns.report import write_report
@@ -183,7 +183,6 @@ def test_report_surrogates_learn_from_a_bounded_random_subset(synthetic, tmp_pat
     target = optuna.load_study(study_name="syn", storage=capped.storage())
     target.add_trials(study.get_trials(deepcopy=False))
     monkeypatch.setattr(campaign_module, "REGRESSION_ROWS_MAX", 25)
-    monkeypatch.setattr(campaign_module, "GP_ROWS_MAX", 15)
     validation = train_surrogates(capped, target)
     assert validation["n"] == 25 and validation["sampled_from"] == 40
     assert validation["r2"] > 0.95
