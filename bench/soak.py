@@ -357,13 +357,17 @@ class Soak:
                 "CampaignFolder; f = CampaignFolder.open(sys.argv[1]); "
                 "s = load_study(f, sys.argv[2] or None); "
                 "b = min(_feasible_trials(s), key=lambda t: t.value); print(b.number)")
-        fresh_best = subprocess.run([sys.executable, "-c", code, str(self.root), self.url],
-                                    capture_output=True, text=True, timeout=300, cwd=HERE)
-        rep = subprocess.run(
-            [sys.executable, "-c", "import sys; from campaigns.report import write_report; "
-             "print(write_report(sys.argv[1], storage_url=sys.argv[2] or None, "
-             "solve_preset=False))", str(self.root), self.url],
-            capture_output=True, text=True, timeout=900, cwd=HERE)
+        def run(cmd, timeout):  # a timed-out step is a violation in the table, not a crash
+            try:
+                return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                                      cwd=HERE)
+            except subprocess.TimeoutExpired:
+                return subprocess.CompletedProcess(cmd, -1, "", f"timed out after {timeout} s")
+
+        fresh_best = run([sys.executable, "-c", code, str(self.root), self.url], 300)
+        rep = run([sys.executable, "-c", "import sys; from campaigns.report import write_report; "
+                   "print(write_report(sys.argv[1], storage_url=sys.argv[2] or None, "
+                   "solve_preset=False))", str(self.root), self.url], self.args.report_timeout_s)
         page = Path(rep.stdout.strip().splitlines()[-1]) if rep.returncode == 0 else None
         m = re.search(r"Best: trial (\d+)", page.read_text()) if page else None
         report_best = int(m.group(1)) if m else None
@@ -436,6 +440,8 @@ def main(argv=None) -> int:
                     help="size of the campaign's tmpfs (default 30 MB per minute of chaos, at "
                          "least 256)")
     ap.add_argument("--require", default="", help="minimum faults, e.g. kill=40,restart=3")
+    ap.add_argument("--report-timeout-s", type=float, default=900.0,
+                    help="the audit's limit on writing the report (default 900)")
     ap.add_argument("--out", default=None)
     ap.add_argument("--keep", action="store_true",
                     help="keep the campaign folder (and stop nothing else) when the audit fails")
