@@ -302,36 +302,35 @@ class SurrogateSampler(BaseSampler):
             self._record(study, trial, self.startup)
             return self._to_params(self._start_point(trial.number, box.dim), box, search_space)
         model, clf = self._models(box, table)
-        # the designs evaluated or running, read once per proposal: the repeat checks below
-        # compare against them in memory (one storage read, not one per candidate)
-        pending = [t for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-                   if t.number != trial.number and all(n in t.params for n in box.names)]
-        P = self._unit_designs(box, pending)
-        seen = np.vstack([self._unit_designs(box, finished), P])
         if model.kind == "gaussian-process" and self.model == "auto":
             # The GP won on held-out error: let Optuna's tuned GP-EI (log EI, multi-start
             # L-BFGS-B, constraint-aware) make the proposal rather than a second, weaker copy.
-            params = self._gp_proposal(study, trial, box, model, "gp", seen)
+            params = self._gp_proposal(study, trial, box, model, "gp")
             if params:
                 return params
         if self._ranks_badly(finished):
-            params = self._gp_proposal(study, trial, box, model, "gp-fallback", seen)
+            params = self._gp_proposal(study, trial, box, model, "gp-fallback")
             if params:
                 return params
+        pending = [t for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+                   if t.number != trial.number]
+        P = self._unit_designs(box, pending)
         u, mu = self._propose(box, table, model, clf, P)
-        u = self._fresh(study, trial, box, u, search_space, seen)
+        u = self._fresh(study, trial, box, u, search_space)
         self._record(study, trial, "surrogate-explore" if self.exploring else "surrogate",
                      self._unwarp(mu))
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         return self._to_params(u, box, search_space)
 
-    def _fresh(self, study, trial, box, u, search_space, seen: np.ndarray) -> np.ndarray:
+    def _fresh(self, study, trial, box, u, search_space) -> np.ndarray:
         """``u``, or, when it repeats an evaluated or running design, the first of a few
         random points around it (0.01 to 0.3 of the box, widening) that does not: a
         deterministic objective learns nothing from a repeat. Seen in the chaos soak (a 2-D
         campaign whose optimum is a box corner) and on a 2-D test function with a corner
-        optimum: 20 of 60 evaluations at the corner, values only (26 with gradients). ``seen``:
-        the evaluated and running designs on the unit box (:meth:`_unit_designs`)."""
+        optimum: 20 of 60 evaluations at the corner, values only (26 with gradients). The
+        designs are read once, when the proposal is made (:meth:`_seen_designs`)."""
+        seen = self._seen_designs(study, trial, box)
+
         def repeats(v):
             x = box.to_unit(np.array([[self._to_params(v, box, search_space)[n]
                                        for n in box.names]], dtype=float))[0]
@@ -348,8 +347,7 @@ class SurrogateSampler(BaseSampler):
                     return v
         return u
 
-    def _gp_proposal(self, study, trial, box, model, how: str,
-                     seen: np.ndarray) -> dict | None:
+    def _gp_proposal(self, study, trial, box, model, how: str) -> dict | None:
         """Optuna's GPSampler proposes, on a shadow in-memory study that holds this study's
         results with the sampler's output warping applied (see :meth:`_warp`); the surrogate
         still predicts that design, so that its ranking of the coming results is measured (and
@@ -363,7 +361,7 @@ class SurrogateSampler(BaseSampler):
         if not params or not all(n in params for n in box.names):
             return None
         x = np.array([[params[n] for n in box.names]], dtype=float)
-        if self._repeats(seen, box.to_unit(x)[0]):
+        if self._repeats(self._seen_designs(study, trial, box), box.to_unit(x)[0]):
             # The GP-EI's optimiser returned a design already evaluated (or running): on a
             # deterministic objective a wasted evaluation. Seen on Branin (seed 7, log scale):
             # the same box-edge design 9 times in 40 evaluations. The sampler's own acquisition
@@ -374,6 +372,15 @@ class SurrogateSampler(BaseSampler):
                      self._unwarp(float(model.predict_unit(box.to_unit(x))[0][0])))
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
         return params
+
+    def _seen_designs(self, study, trial, box) -> np.ndarray:
+        """The evaluated and running designs other than ``trial``'s, on the unit box, in one
+        storage read made when a repeat check needs it. Not a snapshot from the start of the
+        proposal: a design that finished while the models were fitted would be in neither the
+        finished nor the running list (seen in a chaos soak: one corner design solved twice)."""
+        return self._unit_designs(box, [t for t in study.get_trials(
+            deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING))
+            if t.number != trial.number])
 
     @staticmethod
     def _unit_designs(box, trials) -> np.ndarray:
