@@ -321,30 +321,68 @@ def _running_trial(study, params):
     return study._storage.get_trial(t._trial_id)
 
 
-def test_an_interrupted_design_is_requeued_once_per_interruption_at_most_three_times():
-    """A reaped trial's design is queued again exactly once (a second reaper of the same
-    trial finds it finished and backs off), the copy carries ``retry_of`` and its depth, and
-    after three interruptions in a row the design is not queued again (a design that kills
-    its solver every time must not be tried for ever)."""
-    from campaigns.worker.leases import MAX_REDO, fail_and_requeue
+def _interrupt_in_a_row(study, first, kinds):
+    """Interrupt ``first`` and then each queued copy of its design, one per item of ``kinds``
+    (True: a crash of the solver process, False: the worker died, None: stop with the copy
+    running); returns the interrupted trials."""
+    from optuna.distributions import FloatDistribution
 
-    study = optuna.create_study()
-    t = _running_trial(study, {"a": 0.25, "b": 0.5})
-    assert fail_and_requeue(study, t, "worker died")
-    assert not fail_and_requeue(study, t, "worker died")  # already FAIL: no second copy
-    for depth in range(1, MAX_REDO + 1):
+    from campaigns.worker.leases import fail_and_requeue
+
+    trials, t = [], first
+    for i, crashed in enumerate(kinds):
+        if crashed is None:
+            break
+        assert fail_and_requeue(study, t, "solver crashed" if crashed else "worker died",
+                                crashed=crashed)
+        assert not fail_and_requeue(study, t, "worker died")  # already FAIL: no second copy
+        trials.append(t)
         waiting = study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+        if not waiting:
+            break
         assert len(waiting) == 1
-        from optuna.distributions import FloatDistribution
-
         redo = study.ask({k: FloatDistribution(0.0, 1.0) for k in "ab"})  # pops the copy
-        frozen = study._storage.get_trial(redo._trial_id)
-        assert frozen.user_attrs["redo"] == depth and frozen.params == {"a": 0.25, "b": 0.5}
-        assert fail_and_requeue(study, frozen, "worker died")
-    assert not study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
-    last = study.trials[-1]
-    assert last.user_attrs["requeued"] is False and last.user_attrs["retry_of"] == \
-        study.trials[-2].number
+        t = study._storage.get_trial(redo._trial_id)
+        assert t.user_attrs["redo"] == i + 1 and t.params == {"a": 0.25, "b": 0.5}
+        assert t.user_attrs["retry_of"] == trials[-1].number
+        assert t.user_attrs["crashes"] == sum(kinds[:i + 1])
+    return trials
+
+
+def test_an_interrupted_design_is_requeued_once_per_interruption_within_its_limits():
+    """A failed trial's design is queued again exactly once (a second reaper of the same
+    trial finds it finished and backs off), the copy carries ``retry_of`` and its depths, and
+    the design stops being queued after ``MAX_DESIGN_CRASHES`` crashes of its solver (a design
+    that crashes its solver every time must not be tried for ever) or ``MAX_REDO``
+    interruptions of any kind. Worker deaths say nothing about the design and do not count
+    toward the crash limit: the 2-hour soak charged a design that random worker kills had
+    interrupted 4 times in a row when both limits were one limit of 3."""
+    from campaigns.worker.leases import MAX_DESIGN_CRASHES, MAX_REDO
+
+    assert MAX_DESIGN_CRASHES < MAX_REDO
+    cases = {
+        "crashes": [True] * (MAX_DESIGN_CRASHES + 2),
+        "deaths": [False] * (MAX_REDO + 2),
+        # deaths between the crashes do not reset the count: they are all one run of the design
+        "mixed": [False, True] * (MAX_DESIGN_CRASHES + 2),
+    }
+    stops_after = {"crashes": MAX_DESIGN_CRASHES + 1, "deaths": MAX_REDO + 1,
+                   "mixed": 2 * MAX_DESIGN_CRASHES + 2}
+    for name, kinds in cases.items():
+        study = optuna.create_study()
+        trials = _interrupt_in_a_row(study, _running_trial(study, {"a": 0.25, "b": 0.5}), kinds)
+        assert len(trials) == stops_after[name], name
+        assert not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)), name
+        last = study.trials[-1]
+        assert last.user_attrs["requeued"] is False, name
+        assert all(t.user_attrs["requeued"] is True for t in study.trials[:-1]), name
+    # more worker deaths than the old single limit of 3, then a completed solve
+    study = optuna.create_study()
+    trials = _interrupt_in_a_row(study, _running_trial(study, {"a": 0.25, "b": 0.5}),
+                                 [False] * 4 + [None])
+    assert len(trials) == 4 and study.trials[-1].state == TrialState.RUNNING
+    assert study.trials[-1].user_attrs == {"retry_of": trials[-1].number, "redo": 4,
+                                           "crashes": 0}
 
 
 def test_budget_counts_solves_not_lost_asks_or_interruptions():
@@ -377,11 +415,11 @@ def test_a_popped_queued_design_whose_ask_was_lost_is_queued_again_as_it_was():
     from campaigns.worker.leases import fail_and_requeue
 
     study = optuna.create_study()
-    study.enqueue_trial({"a": 0.75}, user_attrs={"retry_of": 7, "redo": 1})
+    study.enqueue_trial({"a": 0.75}, user_attrs={"retry_of": 7, "redo": 1, "crashes": 1})
     popped = study.ask()  # no distributions: popped, never given its params
     frozen = study._storage.get_trial(popped._trial_id)
     assert frozen.params == {}
     assert fail_and_requeue(study, frozen, "trial was asked, but the reply was lost")
     again = study.ask({"a": FloatDistribution(0.0, 1.0)})
     assert again.params == {"a": 0.75}
-    assert again.user_attrs == {"retry_of": 7, "redo": 1}
+    assert again.user_attrs == {"retry_of": 7, "redo": 1, "crashes": 1}

@@ -371,6 +371,9 @@ def test_solver_process_abort_fails_the_trial_and_the_campaign_goes_on(tmp_path)
     assert "SIGABRT" in failed[0].user_attrs["fail_reason"]
     redo = [t for t in study.trials if t.user_attrs.get("retry_of") == failed[0].number]
     assert len(redo) == 1 and redo[0].state == TrialState.COMPLETE
+    # an abort under a live supervisor may be the design's doing: it counts toward the
+    # design's crash limit (a SIGKILL or a worker's death would not)
+    assert redo[0].user_attrs["crashes"] == 1 and redo[0].user_attrs["redo"] == 1
 
 
 def test_a_hung_solve_is_killed_at_its_time_limit_and_the_campaign_goes_on(tmp_path):

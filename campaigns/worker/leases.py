@@ -3,9 +3,12 @@
 Owns: the rule that judges a RUNNING trial dead (its processes are gone on this host, or its
 lease expired while the judge itself could see the storage) and the FAIL-and-re-queue of such a
 trial. May touch: the RUNNING trial's state and attributes, and the queue (one WAITING copy of
-the design, ``retry_of`` = the dead trial's number; at most ``MAX_REDO`` interruptions of one
-design in a row). The supervisor renews leases; this module
-only reads them.
+the design, ``retry_of`` = the dead trial's number). A design is queued again after at most
+``MAX_REDO`` interruptions in a row, of which at most ``MAX_DESIGN_CRASHES`` may be crashes of
+its solver process: a worker's death, an expired lease, a lost reply or a full disk says
+nothing about the design, a solver that dies under its live supervisor (other than by SIGKILL,
+which is the operator's or the kernel's) may. The supervisor renews leases; this module only
+reads them.
 
 The FAIL is the arbitration: of a worker's late ``tell`` and a reaper, whoever finishes the
 trial first wins and the other backs off, so a design is re-queued only by the winner. The
@@ -23,12 +26,20 @@ from optuna.trial import TrialState
 
 from .common import LEASE, STARTED, SUPERVISOR, WORKER, alive, host_name
 
-__all__ = ["fail_and_requeue", "reap_dead_trials", "may_requeue", "requeue_attrs", "MAX_REDO"]
+__all__ = ["fail_and_requeue", "reap_dead_trials", "may_requeue", "requeue_attrs", "MAX_REDO",
+           "MAX_DESIGN_CRASHES"]
 
-#: a design whose solve was interrupted (its worker died, its result could not be stored) is
-#: queued again at most this many times in a row: a kill says nothing about the design, but a
-#: design that crashes the solver process every time must not be tried for ever
-MAX_REDO = 3
+#: a design whose solve was interrupted (its worker died, its result could not be stored, its
+#: solver process crashed) is queued again after at most this many interruptions in a row. A
+#: kill says nothing about the design, so this only bounds the work lost to a design that
+#: somehow takes its whole worker down every time (the 2-hour soak, at 3, charged one design
+#: that random worker kills had interrupted 4 times in a row)
+MAX_REDO = 10
+
+#: of those interruptions, at most this many may be crashes of the solver process under a live
+#: supervisor (a signal other than SIGKILL, or an exit status): a design that crashes the
+#: solver every time must not be tried for ever
+MAX_DESIGN_CRASHES = 3
 
 
 def redo_depth(t) -> int:
@@ -36,26 +47,36 @@ def redo_depth(t) -> int:
     return int(t.user_attrs.get("redo", 1 if "retry_of" in t.user_attrs else 0))
 
 
-def may_requeue(t) -> bool:
-    return redo_depth(t) < MAX_REDO and len(t.params) > 0
+def crash_depth(t) -> int:
+    """How many of those were crashes of the solver process (see ``MAX_DESIGN_CRASHES``)."""
+    return int(t.user_attrs.get("crashes", 0))
 
 
-def requeue_attrs(t) -> dict:
+def may_requeue(t, *, crashed: bool = False) -> bool:
+    """Whether trial ``t``'s design is queued again after this interruption (``crashed``: its
+    solver process crashed while its supervisor lived)."""
+    return (redo_depth(t) < MAX_REDO and crash_depth(t) + crashed <= MAX_DESIGN_CRASHES
+            and len(t.params) > 0)
+
+
+def requeue_attrs(t, *, crashed: bool = False) -> dict:
     """The user attributes of the queued copy of interrupted trial ``t``."""
-    return {"retry_of": t.number, "redo": redo_depth(t) + 1}
+    return {"retry_of": t.number, "redo": redo_depth(t) + 1,
+            "crashes": crash_depth(t) + bool(crashed)}
 
 
 def _has_retry(study, number: int) -> bool:
     return any(t.user_attrs.get("retry_of") == number for t in study.get_trials(deepcopy=False))
 
 
-def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, gate=None) -> bool:
-    """FAIL running trial ``t`` with ``reason``; re-queue its design unless it already was
-    interrupted ``MAX_REDO`` times in a row. False when another process finished it first.
-    ``gate``: the budget gate, held across both steps (acquired here unless the caller holds
-    it)."""
+def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, crashed: bool = False,
+                     gate=None) -> bool:
+    """FAIL running trial ``t`` with ``reason``; re-queue its design unless it was interrupted
+    too often in a row (:func:`may_requeue`; ``crashed``: this interruption is a crash of its
+    solver process). False when another process finished it first. ``gate``: the budget gate,
+    held across both steps (acquired here unless the caller holds it)."""
     storage = study._storage
-    again = requeue and may_requeue(t)
+    again = requeue and may_requeue(t, crashed=crashed)
     # a queued design that was popped but never given (its ask's reply was lost): queued
     # again as it was, since nothing was solved
     popped = None if t.params else t.system_attrs.get("fixed_params")
@@ -70,10 +91,10 @@ def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, gate=None) 
         except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
             return False  # finished meanwhile (told, or reaped by another worker)
         if again and not _has_retry(study, t.number):
-            study.enqueue_trial(dict(t.params), user_attrs=requeue_attrs(t),
+            study.enqueue_trial(dict(t.params), user_attrs=requeue_attrs(t, crashed=crashed),
                                 skip_if_exists=False)
         elif popped:
-            keep = {k: t.user_attrs[k] for k in ("retry_of", "redo", "resolve_of")
+            keep = {k: t.user_attrs[k] for k in ("retry_of", "redo", "crashes", "resolve_of")
                     if k in t.user_attrs}
             study.enqueue_trial(dict(popped), user_attrs=keep, skip_if_exists=False)
         return True

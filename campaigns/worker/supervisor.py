@@ -166,7 +166,8 @@ class _Supervisor:
                         "stored result", cur["number"])
         return done
 
-    def _fail_current(self, cur: dict, reason: str, *, requeue: bool) -> None:
+    def _fail_current(self, cur: dict, reason: str, *, requeue: bool,
+                      crashed: bool = False) -> None:
         from ..storage import retrying
 
         if self._recover(cur):
@@ -177,7 +178,8 @@ class _Supervisor:
             t = study._storage.get_trial(cur["trial_id"])
             if t.state != TrialState.RUNNING:
                 return False
-            return fail_and_requeue(study, t, reason, requeue=requeue, gate=self._gate())
+            return fail_and_requeue(study, t, reason, requeue=requeue, crashed=crashed,
+                                    gate=self._gate())
 
         try:
             if retrying(do, what=f"recording the failure of trial {cur['number']}",
@@ -260,8 +262,10 @@ class _Supervisor:
                     print(stderr.splitlines()[-1], file=sys.stderr)
                 return code
             for cur in left:
+                # SIGKILL comes from outside (an operator, the OOM killer, the chaos soak);
+                # any other death may be the design's doing and counts toward its crash limit
                 self._fail_current(cur, f"solver process {_exit_reason(code)} during the solve",
-                                   requeue=True)
+                                   requeue=True, crashed=code != -signal.SIGKILL)
             if left:
                 crashes += 1
             elif code != -signal.SIGKILL:
