@@ -262,13 +262,14 @@ def lap_outliers(y: np.ndarray) -> np.ndarray:
 
 
 # The report's surrogates learn from at most REGRESSION_ROWS_MAX feasible solves (a seeded
-# random subset beyond it; :func:`surrogates.table.at_most` for the GEK, which conditions on
-# at most GEK_MAX values plus gradient components, the sampler's own limit). Measured 5-fold
+# random subset beyond it, :func:`surrogates.table.subset_rows`; the GEK conditions on at most
+# GEK_MAX values plus gradient components, the sampler's own limit). Measured 5-fold
 # cross-validations in 2-D with gradients (one thread, on a machine loaded by a soak): GEK
 # 24 s on 200 rows and 129 s on 400, growing as n^3; the values-only GP 242 s on 500 rows and
-# 838 s on 1000; the deep ensemble 395 s on 500 rows, growing as n. Without the limit the
-# report of a ~5000-solve campaign (a 2-hour chaos soak) would have run for hours. A random
-# subset of a campaign's solves is densest where the sampler searched most, near the best.
+# 838 s on 1000; the deep ensemble 395 s on 500 rows, growing as n. Extrapolated as n^3 (not
+# run), the GEK alone would take about 25 min at the 949 solves a 2-hour chaos soak reached,
+# and hours at 5000. A random subset of a campaign's solves is densest where the sampler
+# searched most, near the best.
 REGRESSION_ROWS_MAX = 400
 
 
@@ -298,6 +299,7 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     (with the candidates' scores under ``"candidates"``), or None with too few solves.
     """
     import surrogates as S  # noqa: N812
+    from surrogates.table import subset_rows
 
     study = study or load_study(folder)
     spec = folder.spec
@@ -313,8 +315,9 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     regression = data[~outlier]
     feasible_rows = regression[regression["feasible"]]
     n_usable = len(feasible_rows)
-    if n_usable > REGRESSION_ROWS_MAX:
-        regression = feasible_rows.sample(n=REGRESSION_ROWS_MAX, random_state=spec.seed)
+    keep = subset_rows(n_usable, REGRESSION_ROWS_MAX, spec.seed)
+    if keep is not None:
+        regression = feasible_rows.iloc[keep]
     n_reg = int(regression["feasible"].sum())
     outlier_trials = [int(t) for t in data.loc[outlier, "trial"]]
     scores: dict = {}

@@ -7,7 +7,7 @@ from scipy.stats import norm
 
 from .box import DesignBox, SurrogateError
 from .io import Persistent
-from .table import TrainingData, prepare_regression
+from .table import TrainingData, at_most, prepare_regression
 
 __all__ = ["Surrogate"]
 
@@ -43,6 +43,12 @@ class Surrogate(Persistent):
     def fit(self, table) -> Surrogate:
         data = prepare_regression(table, self.box, self.target, gradients=self.gradients,
                                   feasible_column=self.feasible_column)
+        self.metadata.pop("rows_used", None)
+        cap = self._max_rows(data)
+        if cap is not None and len(data.y) > cap:
+            n_all = len(data.y)
+            data = at_most(data, cap, int(self.params.get("seed", 0)))
+            self.metadata["rows_used"] = [len(data.y), n_all]
         self._fit(data)
         self._fitted = True
         self.metadata.update({
@@ -51,6 +57,13 @@ class Surrogate(Persistent):
             "training_set_sha256": data.digest,
         })
         return self
+
+    def _max_rows(self, data: TrainingData) -> int | None:
+        """The most rows this model is fitted on (None: all of them). Beyond it, ``fit`` uses a
+        seeded random subset (:func:`surrogates.table.at_most`) and records ``rows_used``
+        (subset, whole table) in the metadata; ``n_train`` and the digest name the whole
+        table. For the exact GPs, whose fit costs O(n^3)."""
+        return None
 
     def _fit(self, data: TrainingData) -> None:  # pragma: no cover - abstract
         raise NotImplementedError

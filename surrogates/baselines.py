@@ -12,7 +12,7 @@ from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 
 from .base import Z90, Surrogate
 from .box import DesignBox, SurrogateError
-from .table import TrainingData, at_most
+from .table import TrainingData
 
 __all__ = ["GaussianProcessSurrogate", "GradientBoostingSurrogate"]
 
@@ -29,12 +29,13 @@ class GaussianProcessSurrogate(Surrogate):
     """GP with an ARD Matern-5/2 kernel (plus a small white-noise term) on the unit box.
 
     Settings: nu=2.5, n_restarts=3, seed=0, max_rows=None (beyond it the fit uses a seeded
-    random subset of the rows, :func:`surrogates.table.at_most`; None uses all). Gradients of
-    the mean by central differences.
+    random subset of the rows, see ``Surrogate._max_rows``; None uses all). Gradients of the
+    mean by central differences.
 
     The fit costs O(n^3) per likelihood evaluation: a 5-fold cross-validation in 2-D took 78 s
-    on 250 rows and 242 s on 500 (one thread, on a loaded machine), so a campaign of
-    thousands of solves needs ``max_rows``.
+    on 250 rows and 242 s on 500 (one thread, on a loaded machine). The campaign report bounds
+    the rows of all its surrogates instead (``campaigns.campaign.REGRESSION_ROWS_MAX``);
+    ``max_rows`` is for a user fitting this model on a large table directly.
     """
 
     kind = "gaussian-process"
@@ -50,12 +51,11 @@ class GaussianProcessSurrogate(Surrogate):
             np.full(self.box.dim, 0.5), (1e-2, 1e2), nu=float(self.params["nu"])
         ) + WhiteKernel(1e-6, (1e-10, 1e-1))
 
-    def _fit(self, data: TrainingData) -> None:
+    def _max_rows(self, data: TrainingData) -> int | None:
         cap = self.params.get("max_rows")
-        if cap is not None:
-            n_all = len(data.y)
-            data = at_most(data, int(cap), int(self.params["seed"]))
-            self.metadata["rows_used"] = [len(data.y), n_all]
+        return None if cap is None else int(cap)
+
+    def _fit(self, data: TrainingData) -> None:
         self.model = GaussianProcessRegressor(
             self._kernel(), normalize_y=True, n_restarts_optimizer=int(self.params["n_restarts"]),
             random_state=int(self.params["seed"]))

@@ -25,7 +25,7 @@ import torch
 
 from .base import Surrogate
 from .box import DesignBox, SurrogateError
-from .table import TrainingData, at_most
+from .table import TrainingData
 
 __all__ = ["GradientGP"]
 
@@ -37,7 +37,7 @@ class GradientGP(Surrogate):
     seed=0, init=None (hyperparameters of a previous fit to start from: fewer steps needed),
     warm_steps=None (the steps from ``init``; default max(10, steps // 4)), max_data=None (at
     most this many values plus gradient components, n (d + 1): beyond it the fit uses a seeded
-    random subset of the rows, :func:`surrogates.table.at_most`; None conditions on all).
+    random subset of the rows, see ``Surrogate._max_rows``; None conditions on all).
 
     The cost of a fit grows as (n (d + 1))^3: a 5-fold cross-validation in 2-D took 9 s on 100
     rows, 24 s on 200 and 129 s on 400 (one thread, on a loaded machine), so a campaign of
@@ -95,14 +95,15 @@ class GradientGP(Surrogate):
         L, info = torch.linalg.cholesky_ex(self._kernel_matrix(theta, U, n, with_g))
         return L, int(info)
 
+    def _max_rows(self, data: TrainingData) -> int | None:
+        cap = self.params.get("max_data")
+        if cap is None:
+            return None
+        per_row = 1 + (data.U.shape[1] if data.G is not None else 0)
+        return max(int(cap) // per_row, 1)
+
     def _fit(self, data: TrainingData) -> None:
         torch.manual_seed(int(self.params["seed"]))
-        cap = self.params.get("max_data")
-        if cap is not None:
-            per_row = 1 + (data.U.shape[1] if data.G is not None else 0)
-            n_all = len(data.y)
-            data = at_most(data, max(int(cap) // per_row, 1), int(self.params["seed"]))
-            self.metadata["rows_used"] = [len(data.y), n_all]
         U = torch.as_tensor(data.U, dtype=torch.float64)
         n, d = U.shape
         self.y_mean = float(np.mean(data.y))

@@ -11,7 +11,7 @@ import pandas as pd
 from .box import DesignBox, SurrogateError
 
 __all__ = ["gradient_column", "TrainingData", "prepare_regression", "prepare_classification",
-           "at_most"]
+           "at_most", "subset_rows"]
 
 
 def gradient_column(target: str, name: str) -> str:
@@ -35,17 +35,24 @@ def _digest(*arrays) -> str:
     return h.hexdigest()
 
 
-def at_most(data: TrainingData, rows: int | None, seed: int = 0) -> TrainingData:
-    """``data``, or a uniformly random subset of ``rows`` of its rows (seeded, so the same
-    table always gives the same subset) when it has more. For the exact GPs, whose fit costs
-    O(n^3) and whose memory grows as n^2: the model stays a deterministic function of the
-    whole table, and ``digest`` still names the whole table."""
-    n = len(data.y)
+def subset_rows(n: int, rows: int | None, seed: int = 0) -> np.ndarray | None:
+    """The sorted indices of a uniformly random ``rows`` of ``n`` rows (seeded, so the same
+    table always gives the same subset), or None when there are no more than ``rows``."""
     if rows is None or n <= rows:
-        return data
+        return None
     if rows < 1:
         raise SurrogateError(f"a training subset needs at least 1 row, but got rows={rows}")
-    keep = np.sort(np.random.default_rng(seed).choice(n, int(rows), replace=False))
+    return np.sort(np.random.default_rng(seed).choice(n, int(rows), replace=False))
+
+
+def at_most(data: TrainingData, rows: int | None, seed: int = 0) -> TrainingData:
+    """``data``, or a random subset of ``rows`` of its rows (:func:`subset_rows`) when it has
+    more. For the exact GPs, whose fit costs O(n^3) and whose memory grows as n^2: the model
+    stays a deterministic function of the whole table, and ``digest`` still names the whole
+    table."""
+    keep = subset_rows(len(data.y), rows, seed)
+    if keep is None:
+        return data
     return TrainingData(U=data.U[keep], y=data.y[keep],
                         G=None if data.G is None else data.G[keep], digest=data.digest)
 

@@ -78,7 +78,6 @@ class BudgetGate:
 
     def __init__(self, folder, study_name: str):
         self.url = folder.storage_url
-        self.name = study_name
         self._depth = 0
         self._fd: int | None = None
         self._engine = None
