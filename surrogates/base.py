@@ -46,10 +46,11 @@ class Surrogate(Persistent):
         self.metadata.pop("rows_used", None)
         cap = self._max_rows(data)
         if cap is not None and len(data.y) > cap:
-            n_all = len(data.y)
-            data = at_most(data, cap, int(self.params.get("seed", 0)))
-            self.metadata["rows_used"] = [len(data.y), n_all]
-        self._fit(data)
+            used = at_most(data, cap, int(self.params.get("seed", 0)))
+            self.metadata["rows_used"] = [len(used.y), len(data.y)]
+        else:
+            used = data
+        self._fit(used)
         self._fitted = True
         self.metadata.update({
             "n_train": int(len(data.y)),

@@ -399,6 +399,7 @@ def test_exact_gps_fit_a_seeded_subset_beyond_their_cap():
     gp = S.GaussianProcessSurrogate(box, target="y", gradients=False, max_rows=40).fit(df)
     again = S.GaussianProcessSurrogate(box, target="y", gradients=False, max_rows=40).fit(df)
     assert gp.metadata["rows_used"] == [40, 200] and len(gp._train[1]) == 40
+    assert gp.metadata["n_train"] == 200  # the metadata names the whole table, as the digest
     assert np.array_equal(gp.predict(X[:50])[0], again.predict(X[:50])[0])
     assert S.metrics(y, *gp.predict(X))["r2"] >= 0.995
     gek = S.GradientGP(box, target="y", max_data=140).fit(df)
