@@ -66,6 +66,12 @@ from .space import as_distributions, is_numeric, numeric_box
 __all__ = ["SurrogateSampler", "constraints_of"]
 
 GEK_MAX = 1200  # value + gradient data the gradient-enhanced GP conditions on, at most
+#: finished trials Optuna's GP-EI (the ``gp`` and ``gp-fallback`` proposals) is fitted on, at
+#: most: its kernel fit costs O(n^3) per likelihood evaluation, and in a 2-hour chaos soak the
+#: median ask grew from 2 s to 85 s at 1300 trials, 88% of it in that fit (py-spy). Beyond it,
+#: the best GP_BEST feasible trials and a seeded random share of the others.
+GP_MAX = 500
+GP_BEST = 100
 PROPOSAL = "chicane:proposal"
 PREDICTED = "chicane:predicted"
 TARGET = "value"
@@ -401,7 +407,8 @@ class SurrogateSampler(BaseSampler):
         1) valued at the largest feasible z, so that Optuna's constrained GP-EI learns where
         designs fail without a penalty value entering its objective model; pending trials as
         RUNNING (for its batch acquisition). Constraints are only given when some result is
-        infeasible (otherwise GPSampler would fit a constraint model to zeros)."""
+        infeasible (otherwise GPSampler would fit a constraint model to zeros). At most
+        ``GP_MAX`` finished trials (:meth:`_gp_rows`)."""
         import optuna
 
         trials = study.get_trials(deepcopy=False, states=(
@@ -419,6 +426,7 @@ class SurrogateSampler(BaseSampler):
                 rows.append((t, "infeasible", None, max(constraints_of(t)[0], 1e-9)))
             else:
                 rows.append((t, "infeasible", None, 1.0))
+        rows = self._gp_rows(study, rows, trial)
         y = np.array([v for _, k, v, _ in rows if k == "feasible"])
         if self._warp_params is None:
             scale = float  # the identity: the values Optuna's GPSampler would see itself
@@ -445,6 +453,26 @@ class SurrogateSampler(BaseSampler):
             shadow.add_trial(frozen)
         shadow.add_trial(optuna.trial.create_trial(state=TrialState.RUNNING))
         return shadow, shadow.trials[-1]
+
+    def _gp_rows(self, study, rows, trial):
+        """``rows`` of :meth:`_shadow_study`, with at most ``GP_MAX`` finished ones: the best
+        ``GP_BEST`` feasible (EI needs the model right near the incumbent) and a random share
+        of the others (seeded by the sampler's seed and the trial number, so a proposal can be
+        replayed); every running trial is kept. The number kept is recorded with the trial
+        (``chicane:gp_rows``, kept and finished)."""
+        done = [r for r in rows if r[1] != "running"]
+        if len(done) <= GP_MAX:
+            return rows
+        feasible = sorted((r for r in done if r[1] == "feasible"), key=lambda r: r[2])
+        best = {r[0].number for r in feasible[:GP_BEST]}
+        others = [i for i, r in enumerate(rows) if r[1] != "running" and r[0].number not in best]
+        seed = 0 if self._seed is None else int(self._seed)
+        drawn = np.random.default_rng([seed, trial.number]).choice(
+            len(others), GP_MAX - len(best), replace=False)
+        keep = best | {rows[others[i]][0].number for i in drawn}
+        study._storage.set_trial_system_attr(trial._trial_id, "chicane:gp_rows",
+                                             [len(keep), len(done)])
+        return [r for r in rows if r[1] == "running" or r[0].number in keep]
 
     # -- multi-fidelity ------------------------------------------------------------------------
     def _cheap_for(self, box: DesignBox):

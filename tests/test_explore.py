@@ -315,6 +315,55 @@ def test_a_gp_proposal_that_repeats_an_evaluated_design_is_replaced(monkeypatch)
     assert np.linalg.norm(u_new - u_old) > 1e-3
 
 
+def test_the_gp_proposals_fit_a_bounded_share_of_a_big_study(monkeypatch):
+    """Optuna's GP-EI costs O(n^3) per likelihood evaluation: in a 2-hour chaos soak the median
+    ask grew from 2 s to 85 s at 1300 trials. Beyond ``GP_MAX`` finished trials its shadow
+    study holds the ``GP_BEST`` best feasible ones (EI needs the model right near the
+    incumbent), a seeded random share of the others (the same for the same trial) and every
+    running trial; the trial records how many were kept. Below the cap nothing changes."""
+    import explore.sampler as es
+
+    dists = explore.as_distributions(SPACE)
+    smp = explore.SurrogateSampler(dists, seed=0)
+    study = optuna.create_study(sampler=smp)
+    rng = np.random.default_rng(1)
+    values = {}
+    for _ in range(40):
+        p = {"a": rng.uniform(-1, 1), "b": rng.uniform(-1, 1),
+             "c": float(np.exp(rng.uniform(np.log(0.1), np.log(2.0))))}
+        t = optuna.trial.create_trial(params=p, distributions=dists, value=quad(p)[0])
+        study.add_trial(t)
+        values[tuple(p.values())] = quad(p)[0]
+    for _ in range(2):
+        study.add_trial(optuna.trial.create_trial(
+            state=TrialState.RUNNING, distributions=dists,
+            params={"a": rng.uniform(-1, 1), "b": 0.0, "c": 1.0}))
+    tid = study._storage.create_new_trial(study._study_id)
+    trial = study._storage.get_trial(tid)
+    box = explore.numeric_box(dists)
+
+    def shadow_designs():
+        shadow, _ = smp._shadow_study(study, trial, box)
+        done = [tuple(t.params[n] for n in box.names) for t in shadow.trials
+                if t.state == TrialState.COMPLETE]
+        running = [t for t in shadow.trials if t.state == TrialState.RUNNING]
+        return done, running
+
+    done, running = shadow_designs()  # below the cap: every trial
+    assert len(done) == 40 and len(running) == 3  # 2 running + the shadow's own trial
+    assert "chicane:gp_rows" not in study._storage.get_trial_system_attrs(tid)
+    monkeypatch.setattr(es, "GP_MAX", 20)
+    monkeypatch.setattr(es, "GP_BEST", 5)
+    done, running = shadow_designs()
+    assert len(done) == 20 and len(set(done)) == 20 and len(running) == 3
+    best = sorted(values, key=values.get)[:5]
+    assert set(best) <= set(done)
+    assert sorted(values[d] for d in done) != sorted(values.values())[:20]  # not just the best
+    assert study._storage.get_trial_system_attrs(tid)["chicane:gp_rows"] == [20, 40]
+    again, _ = shadow_designs()
+    assert again == done
+
+
 def test_the_sampler_does_not_repeat_a_design_at_a_box_corner_optimum():
     """A deterministic objective learns nothing from a repeated design. On a 2-D function
     whose optimum is a corner of the box the sampler's own proposals (and GP-EI's) kept
