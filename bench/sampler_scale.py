@@ -1,0 +1,73 @@
+"""How the cost of a GP-EI proposal grows with the study, with and without the ``GP_MAX`` cap.
+
+A study of N finished trials on Branin (2-D, values only) plus 4 running ones; one proposal
+by the sampler's GP-EI path (its shadow study, then Optuna's ``GPSampler.sample_relative``),
+timed ``--repeats`` times for each N, capped (the default ``explore.sampler.GP_MAX``) and
+uncapped. Quote the medians, measured side by side in one run.
+
+Run: ``.venv/bin/python bench/sampler_scale.py --sizes 250 500 1000 1300 --repeats 3``
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+import warnings
+
+import numpy as np
+import optuna
+
+import explore
+import explore.sampler as es
+
+
+def branin(a, b):
+    return ((b - 5.1 / (4 * math.pi**2) * a**2 + 5 / math.pi * a - 6) ** 2
+            + 10 * (1 - 1 / (8 * math.pi)) * math.cos(a) + 10)
+
+
+def proposal_s(n: int, seed: int) -> float:
+    space = {"a": (-5.0, 10.0), "b": (0.0, 15.0)}
+    dists = explore.as_distributions(space)
+    smp = explore.SurrogateSampler(dists, seed=seed)
+    study = optuna.create_study(sampler=smp)
+    rng = np.random.default_rng(seed)
+    for i in range(n + 4):
+        p = {"a": float(rng.uniform(-5, 10)), "b": float(rng.uniform(0, 15))}
+        state = optuna.trial.TrialState.RUNNING if i >= n else optuna.trial.TrialState.COMPLETE
+        study.add_trial(optuna.trial.create_trial(
+            params=p, distributions=dists, state=state,
+            value=branin(**p) if state == optuna.trial.TrialState.COMPLETE else None))
+    trial = study._storage.get_trial(study._storage.create_new_trial(study._study_id))
+    box = explore.numeric_box(dists)
+    t0 = time.perf_counter()
+    shadow, st = smp._shadow_study(study, trial, box)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        space_ = smp._fallback.infer_relative_search_space(shadow, st)
+        smp._fallback.sample_relative(shadow, st, space_)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[250, 500, 1000, 1300])
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    cap = es.GP_MAX
+    print(f"{'trials':>7} {'capped s':>9} {'uncapped s':>11}   (GP_MAX = {cap}; medians of "
+          f"{args.repeats})")
+    for n in args.sizes:
+        row = []
+        for limit in (cap, 10**9):
+            es.GP_MAX = limit
+            row.append(statistics.median(proposal_s(n, s) for s in range(args.repeats)))
+        es.GP_MAX = cap
+        print(f"{n:>7} {row[0]:>9.2f} {row[1]:>11.2f}")
+
+
+if __name__ == "__main__":
+    main()
