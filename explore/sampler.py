@@ -59,6 +59,7 @@ from surrogates import (
     gradient_column,
 )
 from surrogates.gek import GradientGP
+from surrogates.table import subset_rows
 
 from .fidelity import log_shift
 from .space import as_distributions, is_numeric, numeric_box
@@ -230,6 +231,12 @@ class SurrogateSampler(BaseSampler):
         self._independent = RandomSampler(seed=seed)
         self._fallback = self._gp_sampler(seed)
         self._fallback_log = self._gp_sampler(seed, deterministic=True)
+
+    @property
+    def seed(self) -> int:
+        """The constructor's seed as an int for the models and subsets it seeds (0 when the
+        sampler is unseeded: their fits stay deterministic given the trials)."""
+        return 0 if self._seed is None else int(self._seed)
 
     @staticmethod
     def _gp_sampler(seed, deterministic=False):
@@ -466,9 +473,7 @@ class SurrogateSampler(BaseSampler):
         feasible = sorted((r for r in done if r[1] == "feasible"), key=lambda r: r[2])
         best = {r[0].number for r in feasible[:GP_BEST]}
         others = [i for i, r in enumerate(rows) if r[1] != "running" and r[0].number not in best]
-        seed = 0 if self._seed is None else int(self._seed)
-        drawn = np.random.default_rng([seed, trial.number]).choice(
-            len(others), GP_MAX - len(best), replace=False)
+        drawn = subset_rows(len(others), GP_MAX - len(best), seed=(self.seed, trial.number))
         keep = best | {rows[others[i]][0].number for i in drawn}
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:gp_rows",
                                              [len(keep), len(done)])
@@ -483,7 +488,7 @@ class SurrogateSampler(BaseSampler):
             n_start = self.low_fidelity_start or max(10 * box.dim, 40)
             cheap = CheapFidelity(self.low_fidelity, box, n_start=n_start,
                                   entropy=self._start_entropy, name=self.low_fidelity_name,
-                                  seed=0 if self._seed is None else int(self._seed))
+                                  seed=self.seed)
             self._cache["cheap"] = cheap
         return cheap
 
@@ -562,7 +567,7 @@ class SurrogateSampler(BaseSampler):
         from .fidelity import PriorMeanModel, calibrate
 
         g = cheap.model()
-        seed = 0 if self._seed is None else int(self._seed)
+        seed = self.seed
         names = list(box.names)
         clf = None
         if len(table) and 0 < int(table["feasible"].sum()) < len(table):
@@ -730,7 +735,7 @@ class SurrogateSampler(BaseSampler):
         if cached is not None and cached[0] == key:
             return cached[1], cached[2]
         n_feas = int(table["feasible"].sum())
-        seed = 0 if self._seed is None else int(self._seed)
+        seed = self.seed
         feas_table = table[table["feasible"]]
         grads = _has_gradients(feas_table, box)
         state = self._cache.get("state")

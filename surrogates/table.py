@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,9 +36,11 @@ def _digest(*arrays) -> str:
     return h.hexdigest()
 
 
-def subset_rows(n: int, rows: int | None, seed: int = 0) -> np.ndarray | None:
+def subset_rows(n: int, rows: int | None, seed: int | Sequence[int] = 0) -> np.ndarray | None:
     """The sorted indices of a uniformly random ``rows`` of ``n`` rows (seeded, so the same
-    table always gives the same subset), or None when there are no more than ``rows``."""
+    table always gives the same subset), or None when there are no more than ``rows``.
+    ``seed`` is an int or a sequence of ints (numpy's ``SeedSequence`` entropy, for a stream
+    keyed by several numbers, e.g. a sampler's seed and a trial number)."""
     if rows is None or n <= rows:
         return None
     if rows < 1:
