@@ -14,6 +14,8 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
+from surrogates.base import one_torch_thread
+
 from .errors import CampaignError
 from .folder import CampaignFolder, corrupt_trials, was_redone
 from .paths import OUTPUT_ROOT
@@ -285,6 +287,7 @@ def _candidate(kind: str, box, spec):
     return S.GaussianProcessSurrogate(box, target=TARGET, seed=spec.seed)
 
 
+@one_torch_thread()  # many small fits: see its docstring for the measured cost of two threads
 def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     """Fit the lap-time model and the feasibility classifier on the campaign's results.
 

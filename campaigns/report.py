@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from surrogates.base import one_torch_thread
+
 from .campaign import load_study, train_surrogates
 from .folder import CampaignFolder
 from .table import TARGET, surrogate_box, trials_frame
@@ -112,6 +114,7 @@ def importances(folder: CampaignFolder, study, model, best: dict) -> dict:
     return out
 
 
+@one_torch_thread()  # the surrogates' fits and queries: see its docstring
 def write_report(root, *, baseline=None, storage_url: str | None = None,
                  solve_preset: bool = True) -> Path:
     import surrogates as S  # noqa: N812

@@ -15,6 +15,7 @@ import importlib
 
 _EXPORTS = {
     "Surrogate": "surrogates.base",
+    "one_torch_thread": "surrogates.base",
     "GaussianProcessSurrogate": "surrogates.baselines",
     "GradientBoostingSurrogate": "surrogates.baselines",
     "DesignBox": "surrogates.box",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 from scipy.stats import norm
 
@@ -9,9 +11,32 @@ from .box import DesignBox, SurrogateError
 from .io import Persistent
 from .table import TrainingData, at_most, prepare_regression
 
-__all__ = ["Surrogate"]
+__all__ = ["Surrogate", "one_torch_thread"]
 
 Z90 = float(norm.ppf(0.95))
+
+
+@contextmanager
+def one_torch_thread():
+    """Run the block (or, as a decorator, the function) with torch on one intra-op thread,
+    then restore the caller's setting, also on an error.
+
+    For batches of small fits (the campaign's surrogates: MLPs of 32 units, at most a few
+    hundred rows), which gain nothing from a second thread alone and lose much beside other
+    work (likely because torch's spare threads spin-wait for cores the busy processes hold).
+    Measured (``bench/report_threads.py``: a 64-solve campaign's report with its surrogates
+    fitted again, side by side on this 2-core machine): alone 71 s on one thread and 71 s on
+    the default two (medians of 3); beside two busy processes 114 s against 354 s.
+    The solver processes of a campaign pin themselves to one thread for the same reason.
+    torch is imported only when the block runs."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 class Surrogate(Persistent):

@@ -408,3 +408,41 @@ def test_exact_gps_fit_a_seeded_subset_beyond_their_cap():
     # below the cap, or without one, every row is used
     assert "rows_used" not in S.GaussianProcessSurrogate(box, target="y").fit(df.head(30)).metadata
     assert S.GradientGP(box, target="y", max_data=10_000).fit(df.head(30))._U.shape[0] == 30
+
+
+def test_the_campaign_fits_run_on_one_torch_thread_and_restore_the_callers_setting(monkeypatch):
+    """The report and the campaign's surrogate training run their many small fits with torch
+    on one thread (two idle threads spin and take the cores from busy solver processes: about
+    3x slower beside them, bench/report_threads.py); the caller's setting comes back after the
+    block, also when it raises. Each entry point is stopped at its first step with the thread
+    count recorded. Fails if the pin is dropped from either or the setting leaks."""
+    import types
+
+    import torch
+
+    import campaigns.campaign as cc
+    import campaigns.report as cr
+
+    seen = []
+
+    class StopHereError(Exception):
+        pass
+
+    def record(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        raise StopHereError
+
+    monkeypatch.setattr(cc, "trials_frame", record)
+    monkeypatch.setattr(cr.CampaignFolder, "open", staticmethod(record))
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with pytest.raises(StopHereError):
+            cc.train_surrogates(types.SimpleNamespace(spec=None), study=object())
+        assert torch.get_num_threads() == 2
+        with pytest.raises(StopHereError):
+            cr.write_report("unused")
+        assert torch.get_num_threads() == 2
+        assert seen == [1, 1]
+    finally:
+        torch.set_num_threads(before)
