@@ -412,9 +412,9 @@ def test_exact_gps_fit_a_seeded_subset_beyond_their_cap():
 
 def test_the_campaign_fits_run_on_one_torch_thread_and_restore_the_callers_setting(monkeypatch):
     """The report and the campaign's surrogate training run their many small fits with torch
-    on one thread (two idle threads spin and take the cores from busy solver processes: about
-    3x slower beside them, bench/report_threads.py); the caller's setting comes back after the
-    block, also when it raises. Each entry point is stopped at its first step with the thread
+    on one thread (on torch's default two, a report beside busy processes took 3x to over 10x
+    as long, bench/report_threads.py); the caller's setting comes back after the block, also
+    when it raises. Each entry point is stopped at its first step with the thread
     count recorded. Fails if the pin is dropped from either or the setting leaks."""
     import types
 
