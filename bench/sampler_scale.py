@@ -1,6 +1,8 @@
 """How the cost of a GP-EI proposal grows with the study, with and without the ``GP_MAX`` cap.
 
-A study of N finished trials on Branin (2-D, values only) plus 4 running ones; one proposal
+A study of N finished trials on Branin (2-D, values only; the function and box of
+``bench/explore_bench.py``, whose import also pins torch to one thread, as a campaign's solver
+processes run the sampler) plus 4 running ones; one proposal
 by the sampler's GP-EI path (its shadow study, then Optuna's ``GPSampler.sample_relative``),
 timed ``--repeats`` times for each N, capped (the default ``explore.sampler.GP_MAX``) and
 uncapped. Quote the medians, measured side by side in one run.
@@ -11,35 +13,36 @@ Run: ``.venv/bin/python bench/sampler_scale.py --sizes 250 500 1000 1300 --repea
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
+import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import optuna
 
-import explore
-import explore.sampler as es
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from explore_bench import PROBLEMS  # noqa: E402 - the benchmark problems, defined once
 
+import explore  # noqa: E402
+import explore.sampler as es  # noqa: E402
 
-def branin(a, b):
-    return ((b - 5.1 / (4 * math.pi**2) * a**2 + 5 / math.pi * a - 6) ** 2
-            + 10 * (1 - 1 / (8 * math.pi)) * math.cos(a) + 10)
+BRANIN, SPACE, _ = PROBLEMS["branin"]
 
 
 def proposal_s(n: int, seed: int) -> float:
-    space = {"a": (-5.0, 10.0), "b": (0.0, 15.0)}
-    dists = explore.as_distributions(space)
+    dists = explore.as_distributions(SPACE)
     smp = explore.SurrogateSampler(dists, seed=seed)
     study = optuna.create_study(sampler=smp)
     rng = np.random.default_rng(seed)
     for i in range(n + 4):
-        p = {"a": float(rng.uniform(-5, 10)), "b": float(rng.uniform(0, 15))}
+        p = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in SPACE.items()}
         state = optuna.trial.TrialState.RUNNING if i >= n else optuna.trial.TrialState.COMPLETE
+        value = float(BRANIN(np.array(list(p.values())))[0]) \
+            if state == optuna.trial.TrialState.COMPLETE else None
         study.add_trial(optuna.trial.create_trial(
-            params=p, distributions=dists, state=state,
-            value=branin(**p) if state == optuna.trial.TrialState.COMPLETE else None))
+            params=p, distributions=dists, state=state, value=value))
     trial = study._storage.get_trial(study._storage.create_new_trial(study._study_id))
     box = explore.numeric_box(dists)
     t0 = time.perf_counter()
