@@ -314,6 +314,9 @@ class Soak:
         dups = {k: v for k, v in keys.items() if len(v) > 1}
         if dups:
             violations.append(f"designs solved twice: {list(dups.values())}")
+        # proposals that met another worker's claim on the same design (explore.sampler
+        # SurrogateSampler._claim) and moved away from it: each would otherwise be solved twice
+        claim_races = sum(1 for t in trials if t.system_attrs.get("chicane:claim_race"))
         requeues = sum(1 for t in trials if "retry_of" in t.user_attrs
                        or "resolve_of" in t.user_attrs)
         for t in trials:  # a re-queue copies the design of a trial that did not complete
@@ -379,6 +382,7 @@ class Soak:
         summary = {"storage": self.args.storage, "seed": self.args.seed,
                    "minutes": self.args.minutes, "wall_s": round(wall_s), "budget": budget,
                    "faults": self.counts, "trials": by_state, "requeues_recorded": requeues,
+                   "claim_races": claim_races,
                    "solves_lost": len(lost), "duplicates": sum(len(v) - 1 for v in dups.values()),
                    "best_trial": report_best, "violations": violations}
         need = dict((k, int(v)) for k, v in (x.split("=") for x in self.args.require.split(",")
@@ -407,6 +411,7 @@ class Soak:
         print(f"| re-queues recorded | {s['requeues_recorded']} |")
         print(f"| completed solves lost | {s['solves_lost']} |")
         print(f"| designs solved twice | {s['duplicates']} |")
+        print(f"| proposals moved off another worker's claim | {s.get('claim_races', 0)} |")
         print("violations: " + ("none" if not s["violations"] else ""))
         for v in s["violations"]:
             print(f"  - {v}")

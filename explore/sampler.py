@@ -25,6 +25,9 @@ better tuned than a second copy here (measured on Hartmann6: this module's own G
 local minimum at regret 0.12 where Optuna's reached 0.003 after 50 evaluations). The ensemble
 replaces the GP only when it is clearly better on the same held-out rows, and a GP-EI proposal
 that repeats an evaluated design is replaced by the sampler's own (``chicane:gp_repeat``).
+Every model-based proposal is claimed before it is returned (``chicane:design``, checked and
+written under ``design_lock``, a campaign's budget gate), so that concurrent workers never
+propose one design twice.
 
 With a cheap fidelity of the objective (``low_fidelity``, e.g. the QSS lap of the 14-DOF one) the
 proposals are made on the cheap GP as the prior mean of the costly objective
@@ -75,6 +78,7 @@ GP_MAX = 500
 GP_BEST = 100
 PROPOSAL = "chicane:proposal"
 PREDICTED = "chicane:predicted"
+DESIGN = "chicane:design"  # the design a proposal claimed, before Optuna writes the params
 TARGET = "value"
 
 
@@ -223,6 +227,9 @@ class SurrogateSampler(BaseSampler):
         self.low_fidelity_start = low_fidelity_start
         self.low_fidelity_local = low_fidelity_local
         self.low_fidelity_name = str(low_fidelity_name)
+        #: held (``acquire``/``release``) while a proposal is checked against the designs seen
+        #: and claimed (:meth:`_claim`); None: no lock (one process, one trial at a time)
+        self.design_lock = None
 
     def reseed_rng(self, seed: int | None = None) -> None:
         """New random streams for the candidate pool and the helper samplers (the Sobol
@@ -318,49 +325,77 @@ class SurrogateSampler(BaseSampler):
         if model.kind == "gaussian-process" and self.model == "auto":
             # The GP won on held-out error: let Optuna's tuned GP-EI (log EI, multi-start
             # L-BFGS-B, constraint-aware) make the proposal rather than a second, weaker copy.
-            params = self._gp_proposal(study, trial, box, model, "gp")
+            params = self._gp_proposal(study, trial, box, model, "gp", search_space)
             if params:
                 return params
         if self._ranks_badly(finished):
-            params = self._gp_proposal(study, trial, box, model, "gp-fallback")
+            params = self._gp_proposal(study, trial, box, model, "gp-fallback",
+                                       search_space)
             if params:
                 return params
         pending = [t for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
                    if t.number != trial.number]
         P = self._unit_designs(box, pending)
         u, mu = self._propose(box, table, model, clf, P)
-        u = self._fresh(study, trial, box, u, search_space)
         self._record(study, trial, "surrogate-explore" if self.exploring else "surrogate",
                      self._unwarp(mu))
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
-        return self._to_params(u, box, search_space)
+        return self._claim(study, trial, box, self._to_params(u, box, search_space),
+                           search_space)
 
-    def _fresh(self, study, trial, box, u, search_space) -> np.ndarray:
-        """``u``, or, when it repeats an evaluated or running design, the first of a few
-        random points around it (0.01 to 0.3 of the box, widening) that does not: a
-        deterministic objective learns nothing from a repeat. Seen in the chaos soak (a 2-D
-        campaign whose optimum is a box corner) and on a 2-D test function with a corner
-        optimum: 20 of 60 evaluations at the corner, values only (26 with gradients). The
-        designs are read once, when the proposal is made (:meth:`_seen_designs`)."""
-        seen = self._seen_designs(study, trial, box)
+    def _claim(self, study, trial, box, params: dict, search_space) -> dict:
+        """``params``, claimed for ``trial``; or, when they repeat an evaluated, running or
+        claimed design, the first of a few random points around them (0.01 to 0.3 of the box,
+        widening) that does not: a deterministic objective learns nothing from a repeat. Seen
+        in the chaos soak (a 2-D campaign whose optimum is a box corner) and on a 2-D test
+        function with a corner optimum: 20 of 60 evaluations at the corner, values only (26
+        with gradients).
 
-        def repeats(v):
-            x = box.to_unit(np.array([[self._to_params(v, box, search_space)[n]
-                                       for n in box.names]], dtype=float))[0]
-            return self._repeats(seen, x)
+        The check and the claim (the design written to the trial's ``chicane:design`` system
+        attribute, which :meth:`_seen_designs` reads while Optuna has not yet written the
+        trial's params) are made under :attr:`design_lock` when it is set; a campaign sets it to
+        its budget gate, a lock in the storage, so workers on any machines never claim one
+        design twice. Without the claim, two workers that fitted the same models to the same
+        results proposed the same corner design at once, each before the other's params were
+        stored: a chaos soak solved it twice (trials 14 and 15, CI of stop 27)."""
+        lock = self.design_lock
+        if lock is not None:
+            lock.acquire()
+        try:
+            others = self._other_trials(study, trial)
+            seen = self._unit_designs(box, others)
 
-        if not repeats(u):
-            return u
-        for scale in (0.01, 0.03, 0.1, 0.3):
-            for _ in range(8):
-                v = np.clip(u + scale * self._rng.standard_normal(u.shape), 0.0, 1.0)
-                if not repeats(v):
-                    study._storage.set_trial_system_attr(trial._trial_id, "chicane:repeat_moved",
-                                                         scale)
-                    return v
-        return u
+            def repeats(p):
+                x = np.array([[p[n] for n in box.names]], dtype=float)
+                return self._repeats(seen, box.to_unit(x)[0])
 
-    def _gp_proposal(self, study, trial, box, model, how: str) -> dict | None:
+            if repeats(params):
+                u = box.to_unit(np.array([[params[n] for n in box.names]], dtype=float))[0]
+                claimed = [t for t in others if not all(n in t.params for n in box.names)]
+                if self._repeats(self._unit_designs(box, claimed), u):
+                    # the race the claim closes: another worker's proposal, not yet stored
+                    study._storage.set_trial_system_attr(trial._trial_id, "chicane:claim_race",
+                                                         True)
+                for scale in (0.01, 0.03, 0.1, 0.3):
+                    moved = None
+                    for _ in range(8):
+                        v = np.clip(u + scale * self._rng.standard_normal(u.shape), 0.0, 1.0)
+                        p = self._to_params(v, box, search_space)
+                        if not repeats(p):
+                            moved = p
+                            break
+                    if moved is not None:
+                        study._storage.set_trial_system_attr(trial._trial_id,
+                                                             "chicane:repeat_moved", scale)
+                        params = moved
+                        break
+            study._storage.set_trial_system_attr(trial._trial_id, DESIGN, dict(params))
+            return params
+        finally:
+            if lock is not None:
+                lock.release()
+
+    def _gp_proposal(self, study, trial, box, model, how: str, search_space) -> dict | None:
         """Optuna's GPSampler proposes, on a shadow in-memory study that holds this study's
         results with the sampler's output warping applied (see :meth:`_warp`); the surrogate
         still predicts that design, so that its ranking of the coming results is measured (and
@@ -384,22 +419,32 @@ class SurrogateSampler(BaseSampler):
         self._record(study, trial, how,
                      self._unwarp(float(model.predict_unit(box.to_unit(x))[0][0])))
         study._storage.set_trial_system_attr(trial._trial_id, "chicane:model", model.kind)
-        return params
+        return self._claim(study, trial, box, params, search_space)
 
     def _seen_designs(self, study, trial, box) -> np.ndarray:
-        """The evaluated and running designs other than ``trial``'s, on the unit box, in one
-        storage read made when a repeat check needs it. Not a snapshot from the start of the
+        """The evaluated, running and claimed designs other than ``trial``'s, on the unit box,
+        in one storage read made when a repeat check needs it. Not a snapshot from the start of the
         proposal: a design that finished while the models were fitted would be in neither the
         finished nor the running list (seen in a chaos soak: one corner design solved twice)."""
-        return self._unit_designs(box, [t for t in study.get_trials(
-            deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING))
-            if t.number != trial.number])
+        return self._unit_designs(box, self._other_trials(study, trial))
+
+    @staticmethod
+    def _other_trials(study, trial) -> list:
+        """The evaluated and running trials other than ``trial``, in one storage read."""
+        return [t for t in study.get_trials(deepcopy=False, states=(
+            TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING)) if t.number != trial.number]
 
     @staticmethod
     def _unit_designs(box, trials) -> np.ndarray:
-        """The designs of ``trials`` that carry every variable of ``box``, on the unit box."""
-        rows = [[t.params[n] for n in box.names] for t in trials
-                if all(n in t.params for n in box.names)]
+        """The designs of ``trials`` that carry every variable of ``box`` (in their params or,
+        for a trial whose params Optuna has not written yet, in its claimed ``chicane:design``),
+        on the unit box."""
+        rows = []
+        for t in trials:
+            for p in (t.params, t.system_attrs.get(DESIGN) or {}):
+                if all(n in p for n in box.names):
+                    rows.append([p[n] for n in box.names])
+                    break
         return box.to_unit(np.array(rows, dtype=float)) if rows else np.empty((0, box.dim))
 
     @staticmethod
@@ -560,7 +605,8 @@ class SurrogateSampler(BaseSampler):
             "name": cheap.name, "evals": cheap.n_evals - n0, "failed_total": cheap.n_failed,
             "seconds": round(cheap.seconds - s0, 6), "value": q if math.isfinite(q) else None,
             "screened": screened, "prior": bool(model.b > 0)})
-        return self._to_params(u, box, search_space)
+        return self._claim(study, trial, box, self._to_params(u, box, search_space),
+                           search_space)
 
     def _mf_models(self, box, table, cheap):
         """:class:`explore.fidelity.PriorMeanModel` and the feasibility classifier."""

@@ -315,6 +315,64 @@ def test_a_gp_proposal_that_repeats_an_evaluated_design_is_replaced(monkeypatch)
     assert np.linalg.norm(u_new - u_old) > 1e-3
 
 
+def test_two_workers_proposing_one_design_at_once_do_not_both_get_it(monkeypatch):
+    """Two workers (two samplers on one storage) that fitted the same models propose the same
+    design while neither trial's params are stored yet (the race a chaos soak hit: a corner
+    design solved twice). The first proposal claims it (``chicane:design``), the second sees
+    the claim and moves away; both check and claim under ``design_lock``."""
+
+    class Lock:
+        def __init__(self):
+            self.depth, self.acquired = 0, 0
+
+        def acquire(self):
+            self.depth += 1
+            self.acquired += 1
+
+        def release(self):
+            self.depth -= 1
+
+    dists = explore.as_distributions(SPACE)
+    samplers = [explore.SurrogateSampler(dists, seed=0, n_startup_trials=5) for _ in range(2)]
+    samplers[1].reseed_rng(1)  # a second worker: the same start-up design, its own streams
+    study = optuna.create_study(sampler=samplers[0])
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        p = {"a": rng.uniform(-1, 1), "b": rng.uniform(-1, 1),
+             "c": float(np.exp(rng.uniform(np.log(0.1), np.log(2.0))))}
+        study.add_trial(optuna.trial.create_trial(params=p, distributions=dists,
+                                                  value=quad(p)[0]))
+    corner = {"a": 1.0, "b": -1.0, "c": 2.0}
+    for smp in samplers:
+        smp.design_lock = Lock()
+        for gp in (smp._fallback, smp._fallback_log):
+            monkeypatch.setattr(gp, "sample_relative", lambda *a, **k: dict(corner))
+    # both trials asked, neither sampled: what two workers see between ask and params
+    trials = [study.ask() for _ in samplers]
+    proposals = []
+    for smp, tr in zip(samplers, trials, strict=True):
+        frozen = study._storage.get_trial(tr._trial_id)
+        proposals.append(smp.sample_relative(study, frozen, dists))
+    attrs = [study._storage.get_trial_system_attrs(t._trial_id) for t in trials]
+    assert attrs[0]["chicane:proposal"] == "gp", attrs[0]  # the corner came from GP-EI
+    assert proposals[0] == corner
+    box = explore.space.numeric_box(dists)
+    u = box.to_unit(np.array([[p[n] for n in box.names] for p in proposals]))
+    assert np.linalg.norm(u[1] - u[0]) > 1e-3, proposals  # the second worker moved away
+    assert [a["chicane:design"] for a in attrs] == proposals
+    # the second worker's GP-EI check found the claim here; in the race it checks before the
+    # first claim is written and only the claim, made under the lock, stops the repeat
+    third = study.ask()
+    moved = samplers[1]._claim(study, study._storage.get_trial(third._trial_id), box,
+                               dict(corner), dists)
+    assert np.linalg.norm(box.to_unit(np.array([[moved[n] for n in box.names]]))[0]
+                          - u[0]) > 1e-3, moved
+    third_attrs = study._storage.get_trial_system_attrs(third._trial_id)
+    assert third_attrs.get("chicane:claim_race") is True, third_attrs
+    assert "chicane:claim_race" not in attrs[0]
+    assert all(s.design_lock.acquired >= 1 and s.design_lock.depth == 0 for s in samplers)
+
+
 def test_the_gp_proposals_fit_a_bounded_share_of_a_big_study(monkeypatch):
     """Optuna's GP-EI costs O(n^3) per likelihood evaluation: in a 2-hour chaos soak the median
     ask grew from 2 s to 85 s at 1300 trials. Beyond ``GP_MAX`` finished trials its shadow

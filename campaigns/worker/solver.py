@@ -139,6 +139,10 @@ class _Solver:
                                                      sampler=sampler), "loading the study")
         dists = distributions_of(spec)
         self.gate = BudgetGate(folder, spec.name)
+        if hasattr(sampler.inner, "design_lock"):
+            # the surrogate sampler checks and claims its proposal under the gate: two workers
+            # that fitted the same models at once would otherwise propose one design twice
+            sampler.inner.design_lock = self.gate
         evaluator = LapTimeEvaluator(spec, folder)
         done = 0
         last_reap = -math.inf
