@@ -284,7 +284,7 @@ class Soak:
     def audit(self, budget: int, wall_s: float) -> int:
         from optuna.trial import TrialState
 
-        from campaigns.folder import CampaignFolder
+        from campaigns.folder import CampaignFolder, was_redone
         from campaigns.worker import budget_used
 
         violations: list[str] = []
@@ -302,7 +302,13 @@ class Soak:
                 key = "FAIL, re-queued" if t.user_attrs.get("requeued") else "FAIL"
             by_state[key] = by_state.get(key, 0) + 1
         if len(complete) != budget:
-            violations.append(f"completed trials {len(complete)} != budget {budget}")
+            # the trials that count against the budget without a completed solve, with why
+            charged = [(t.number, t.state.name, t.user_attrs.get("fail_reason"))
+                       for t in trials if t.state != TrialState.COMPLETE and t.params
+                       and not (t.state == TrialState.FAIL and was_redone(t))
+                       and not t.user_attrs.get("refine") and str(t.number) not in corrupt]
+            violations.append(f"completed trials {len(complete)} != budget {budget}; charged "
+                              f"without a completed solve: {charged}")
         if budget_used(study) != budget:
             violations.append(f"budget used {budget_used(study)} != budget {budget}")
         left = [t.number for t in trials if t.state in (TrialState.RUNNING, TrialState.WAITING)]

@@ -55,8 +55,10 @@ def corrupt_trials(attrs: dict) -> dict:
 
 def was_redone(trial) -> bool:
     """A FAIL trial whose design was queued again (its worker died, or its result could not be
-    stored): it counts neither as a failure nor against the budget."""
-    return bool(trial.user_attrs.get("requeued", trial.user_attrs.get("reaped")))
+    stored), or that was never solved (its ask's reply was lost, ``unsolved``): it counts
+    neither as a failure nor against the budget."""
+    return bool(trial.user_attrs.get("unsolved")) or bool(
+        trial.user_attrs.get("requeued", trial.user_attrs.get("reaped")))
 
 
 class CorruptArtifact(CampaignError):  # noqa: N818 - reads as the condition it names

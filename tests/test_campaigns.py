@@ -406,6 +406,33 @@ def test_budget_counts_solves_not_lost_asks_or_interruptions():
     assert budget_used(study, corrupt={str(done.number): "checksum"}) == 2
 
 
+def test_an_ask_lost_after_its_params_were_stored_is_never_charged_to_the_budget():
+    """A storage outage can cut an ask after Optuna stored some of the params (a chaos soak:
+    completed 157 against a budget of 159). The worker that asked fails its orphan as
+    ``unsolved``; nothing was solved for it, so it counts neither against the budget nor as a
+    failure, whatever params it carries."""
+    from optuna.distributions import FloatDistribution
+
+    from campaigns.folder import was_redone
+    from campaigns.worker import budget_used
+    from campaigns.worker.leases import fail_and_requeue
+
+    study = optuna.create_study()
+    asked = study.ask()
+    frozen = study._storage.get_trial(asked._trial_id)  # what before_trial saw: no params
+    asked.suggest_float("a", 0.0, 1.0)  # stored; then the outage cut the ask
+    assert budget_used(study) == 1
+    assert fail_and_requeue(study, frozen, "trial was asked, but the reply was lost",
+                            requeue=False, unsolved=True)
+    t = study.trials[asked.number]
+    assert t.state == TrialState.FAIL and t.params and was_redone(t)
+    assert budget_used(study) == 0
+    # a FAIL of a solved design still counts
+    other = study.ask({"a": FloatDistribution(0.0, 1.0)})
+    study.tell(other, state=TrialState.FAIL)
+    assert budget_used(study) == 1
+
+
 def test_a_popped_queued_design_whose_ask_was_lost_is_queued_again_as_it_was():
     """An ask that popped a queued (re-queued) design and lost its reply leaves a RUNNING
     trial without params; failing it queues the design again with its provenance, instead

@@ -70,11 +70,13 @@ def _has_retry(study, number: int) -> bool:
 
 
 def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, crashed: bool = False,
-                     gate=None) -> bool:
+                     unsolved: bool = False, gate=None) -> bool:
     """FAIL running trial ``t`` with ``reason``; re-queue its design unless it was interrupted
     too often in a row (:func:`may_requeue`; ``crashed``: this interruption is a crash of its
-    solver process). False when another process finished it first. ``gate``: the budget gate,
-    held across both steps (acquired here unless the caller holds it)."""
+    solver process). ``unsolved``: the caller knows nothing was solved for it (marked so, it
+    never counts against the budget, whatever params Optuna stored before the failure). False
+    when another process finished it first. ``gate``: the budget gate, held across both steps
+    (acquired here unless the caller holds it)."""
     storage = study._storage
     again = requeue and may_requeue(t, crashed=crashed)
     # a queued design that was popped but never given (its ask's reply was lost): queued
@@ -87,6 +89,8 @@ def fail_and_requeue(study, t, reason: str, *, requeue: bool = True, crashed: bo
             storage.set_trial_user_attr(t._trial_id, "fail_reason", reason)
             storage.set_trial_user_attr(t._trial_id, "reaped", True)
             storage.set_trial_user_attr(t._trial_id, "requeued", again or bool(popped))
+            if unsolved:
+                storage.set_trial_user_attr(t._trial_id, "unsolved", True)
             storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
         except (RuntimeError, ValueError, optuna.exceptions.UpdateFinishedTrialError):
             return False  # finished meanwhile (told, or reaped by another worker)

@@ -240,12 +240,13 @@ class _Solver:
         folder = self.folder
         if self._asking is not None:
             # the last ask created its trial, then lost its reply (a storage outage while the
-            # sampler read the study): fail that trial now rather than leave it to be reaped
-            # minutes later (it has no design, so it never counts against the budget)
+            # sampler read the study or Optuna stored the params): fail that trial now rather
+            # than leave it to be reaped minutes later. Nothing was solved for it, so it never
+            # counts against the budget, even when some of its params were stored
             orphan, self._asking = self._asking, None
             fail_and_requeue(study, orphan, "trial was asked, but the reply was lost in a "
                              "storage outage; failed by the worker that asked", requeue=False,
-                             gate=self.gate)
+                             unsolved=True, gate=self.gate)
 
         def created(frozen):
             self.gate.release()
