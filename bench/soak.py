@@ -329,6 +329,12 @@ class Soak:
             src = t.user_attrs.get("retry_of", t.user_attrs.get("resolve_of"))
             if src is not None and trials[src].params != t.params:
                 violations.append(f"trial {t.number} re-queues trial {src} with other params")
+        # the FAILs not re-queued, with their reasons (asks cut by an outage, or the design's)
+        plain_fails = [{"trial": t.number, "params": bool(t.params),
+                        "charged": bool(t.params) and not was_redone(t),
+                        "reason": (t.user_attrs.get("fail_reason") or "")[:160]}
+                       for t in trials if t.state == TrialState.FAIL
+                       and not t.user_attrs.get("requeued")]
         no_reason = [t.number for t in trials
                      if t.state == TrialState.FAIL and not t.user_attrs.get("fail_reason")]
         if no_reason:
@@ -388,7 +394,7 @@ class Soak:
         summary = {"storage": self.args.storage, "seed": self.args.seed,
                    "minutes": self.args.minutes, "wall_s": round(wall_s), "budget": budget,
                    "faults": self.counts, "trials": by_state, "requeues_recorded": requeues,
-                   "claim_races": claim_races,
+                   "claim_races": claim_races, "plain_fails": plain_fails,
                    "solves_lost": len(lost), "duplicates": sum(len(v) - 1 for v in dups.values()),
                    "best_trial": report_best, "violations": violations}
         need = dict((k, int(v)) for k, v in (x.split("=") for x in self.args.require.split(",")
@@ -418,6 +424,9 @@ class Soak:
         print(f"| completed solves lost | {s['solves_lost']} |")
         print(f"| designs solved twice | {s['duplicates']} |")
         print(f"| proposals moved off another worker's claim | {s.get('claim_races', 0)} |")
+        for f in s.get("plain_fails", []):
+            print(f"| FAIL trial {f['trial']} ({'charged' if f['charged'] else 'not charged'}) "
+                  f"| {f['reason']} |")
         print("violations: " + ("none" if not s["violations"] else ""))
         for v in s["violations"]:
             print(f"  - {v}")
