@@ -289,19 +289,26 @@ def test_output_warping_is_chosen_by_the_likelihood():
                                                                        False)
 
 
-def test_a_gp_proposal_that_repeats_an_evaluated_design_is_replaced(monkeypatch):
-    """When Optuna's GP-EI returns a design already evaluated (a wasted evaluation on a
-    deterministic objective), the sampler's own acquisition proposes instead, away from it,
-    and the trial records the repeat."""
-    dists = explore.as_distributions(SPACE)
-    smp = explore.SurrogateSampler(dists, seed=0, n_startup_trials=5)
-    study = optuna.create_study(sampler=smp)
+def _quad_study(sampler, dists):
+    """A study of 12 random designs of ``quad`` (seeded): enough for the GP to win the model
+    choice, so that the proposal is Optuna's GP-EI."""
+    study = optuna.create_study(sampler=sampler)
     rng = np.random.default_rng(0)
     for _ in range(12):
         p = {"a": rng.uniform(-1, 1), "b": rng.uniform(-1, 1),
              "c": float(np.exp(rng.uniform(np.log(0.1), np.log(2.0))))}
         study.add_trial(optuna.trial.create_trial(params=p, distributions=dists,
                                                   value=quad(p)[0]))
+    return study
+
+
+def test_a_gp_proposal_that_repeats_an_evaluated_design_is_replaced(monkeypatch):
+    """When Optuna's GP-EI returns a design already evaluated (a wasted evaluation on a
+    deterministic objective), the sampler's own acquisition proposes instead, away from it,
+    and the trial records the repeat."""
+    dists = explore.as_distributions(SPACE)
+    smp = explore.SurrogateSampler(dists, seed=0, n_startup_trials=5)
+    study = _quad_study(smp, dists)
     old = dict(study.trials[3].params)
     for gp in (smp._fallback, smp._fallback_log):
         monkeypatch.setattr(gp, "sample_relative", lambda *a, **k: dict(old))
@@ -335,13 +342,7 @@ def test_two_workers_proposing_one_design_at_once_do_not_both_get_it(monkeypatch
     dists = explore.as_distributions(SPACE)
     samplers = [explore.SurrogateSampler(dists, seed=0, n_startup_trials=5) for _ in range(2)]
     samplers[1].reseed_rng(1)  # a second worker: the same start-up design, its own streams
-    study = optuna.create_study(sampler=samplers[0])
-    rng = np.random.default_rng(0)
-    for _ in range(12):
-        p = {"a": rng.uniform(-1, 1), "b": rng.uniform(-1, 1),
-             "c": float(np.exp(rng.uniform(np.log(0.1), np.log(2.0))))}
-        study.add_trial(optuna.trial.create_trial(params=p, distributions=dists,
-                                                  value=quad(p)[0]))
+    study = _quad_study(samplers[0], dists)
     corner = {"a": 1.0, "b": -1.0, "c": 2.0}
     for smp in samplers:
         smp.design_lock = Lock()
