@@ -45,7 +45,7 @@ def smooth_positive(x, eps):
 
 @dataclass(frozen=True)
 class TireVertical:
-    """Vertical and rolling-radius data of one ``.tir`` file (SI)."""
+    """Vertical and rolling-radius data of one tire (SI)."""
 
     stiffness: float
     damping: float
@@ -57,21 +57,19 @@ class TireVertical:
 
     @classmethod
     def of(cls, tire) -> TireVertical:
-        c = tire.parameters.values
-        vert = tire.parameters.vertical
-        kt = vert.get("VERTICAL_STIFFNESS")
+        """The vertical data of a tire model (``TireModel.vertical_properties``)."""
+        v = tire.vertical_properties()
+        kt = v["stiffness"]
         if kt is None or kt <= 0:
-            raise VehicleError(
-                f"{tire.parameters.source}: VERTICAL_STIFFNESS is needed by the 14-DOF model"
-            )
+            raise VehicleError(f"{v['source']}: VERTICAL_STIFFNESS is needed by the 14-DOF model")
         return cls(
             stiffness=kt,
-            damping=vert.get("VERTICAL_DAMPING", 0.0),
-            unloaded_radius=c["UNLOADED_RADIUS"],
-            nominal_load=c["FNOMIN"],
-            breff=vert.get("BREFF"),
-            dreff=vert.get("DREFF"),
-            freff=vert.get("FREFF"),
+            damping=v["damping"],
+            unloaded_radius=v["unloaded_radius"],
+            nominal_load=v["nominal_load"],
+            breff=v["breff"],
+            dreff=v["dreff"],
+            freff=v["freff"],
         )
 
 

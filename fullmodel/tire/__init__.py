@@ -1,12 +1,20 @@
-"""Magic Formula tire model (MF 5.2 / PAC2002 and MF 6.1) read from ``.tir`` files."""
+"""Tire models: the Magic Formula (MF 5.2 / PAC2002 and MF 6.1) read from ``.tir`` files, and
+fastest-lap's simple Pacejka tire (:mod:`fullmodel.tire.simple`)."""
+
+from pathlib import Path
 
 from fullmodel.tire.equations import OUTPUT_NAMES, Regularisation, magic_formula_expressions
-from fullmodel.tire.model import FORCE_NAMES, INPUT_NAMES, MagicFormula
+from fullmodel.tire.model import FORCE_NAMES, INPUT_NAMES, MagicFormula, TireModel
 from fullmodel.tire.parameters import TireParameters, detect_version, parameters_from_tir
+from fullmodel.tire.simple import SimplePacejka, SimplePacejkaParameters
 from fullmodel.tire.tirfile import TirEntry, TirFile, read_tir
 
 __all__ = [
+    "TireModel",
     "MagicFormula",
+    "SimplePacejka",
+    "SimplePacejkaParameters",
+    "load_tire",
     "TireParameters",
     "TirFile",
     "TirEntry",
@@ -19,3 +27,11 @@ __all__ = [
     "OUTPUT_NAMES",
     "FORCE_NAMES",
 ]
+
+
+def load_tire(spec) -> TireModel:
+    """The tire model a vehicle names: a ``.tir`` path gives the Magic Formula, a
+    :class:`SimplePacejkaParameters` the simple Pacejka tire."""
+    if isinstance(spec, SimplePacejkaParameters):
+        return SimplePacejka(spec)
+    return MagicFormula.from_tir(Path(spec))
