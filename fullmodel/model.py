@@ -6,10 +6,18 @@ velocities of the four wheel centres ``zdot_*``; the wheel spin rates ``omega_*`
 positions ``X, Y`` (global), ``Z``, ``roll, pitch, yaw`` and the wheel-centre heights ``z_*``.
 The wheel spin angles of eq. (13) are cyclic (nothing depends on them) and are left out.
 
-Control u (6): ``steer``, the steering input (steering-wheel angle) [rad]; the four motor
-torques ``torque_*`` at the wheels (after the gear) [N m], positive driving, negative
-regenerating (eq. 8); ``brake``, the friction-brake demand [N m] >= 0, split by the brake
-balance (:mod:`fullmodel.brakes`).
+Control u: with the paper's electric powertrain (6, :data:`CONTROL_NAMES`): ``steer``, the
+steering input (steering-wheel angle) [rad]; the four motor torques ``torque_*`` at the wheels
+(after the gear) [N m], positive driving, negative regenerating (eq. 8); ``brake``, the
+friction-brake demand [N m] >= 0, split by the brake balance (:mod:`fullmodel.brakes`). With an
+engine (2, :data:`PEDAL_CONTROL_NAMES`): ``steer`` and one signed ``pedal`` in [-1, 1]:
+throttle (the share of the engine's torque envelope at the driven axle's speed) = its smooth
+positive part, brake demand = the full demand (:meth:`VehicleModel.full_brake_demand`) times its
+smooth negative part, as fastest-lap's cars; or, with ``ModelOptions(pedal="separate")``, 3
+(:data:`ENGINE_CONTROL_NAMES`): ``steer``, ``throttle`` in [0, 1] and ``brake`` as above (the
+optimum may then brake with the throttle open, moving the effective brake balance onto the
+driven axle).
+:attr:`VehicleModel.control_names` names the model's own.
 
 Parameters p: the design variables named when the model is built (any numeric entries of
 :data:`fullmodel.vehicle.CATALOGUE`); every other quantity is a number from the vehicle. The
@@ -19,10 +27,11 @@ The physics, one room each (the model only assembles them):
 
 * :mod:`fullmodel.chassis`: kinematics, kinetic energy, Lagrange's equations (eqs. 13-38);
 * :mod:`fullmodel.corner`: suspension kinematics tables, tire normal load, slips (eqs. 41-48);
-* :mod:`fullmodel.tire`: the Magic Formula (eq. 49);
+* :mod:`fullmodel.tire`: the Magic Formula (eq. 49), or fastest-lap's simple Pacejka tire;
 * :mod:`fullmodel.suspension`: springs, dampers, anti-roll bars (eqs. 39-44);
 * :mod:`fullmodel.aero`: drag and downforce (eq. 33);
-* :mod:`fullmodel.powertrain`: motor envelope, mass and rotor inertia (eqs. 9-11, 57-58);
+* :mod:`fullmodel.powertrain`: motor envelope, mass and rotor inertia (eqs. 9-11, 57-58), or
+  an engine's power cap and a differential;
 * :mod:`fullmodel.brakes`: friction brakes with a balance, regeneration;
 * :mod:`fullmodel.forces`: where the tire forces and wheel torques act (eqs. 34-36), in the
   physical form (default) or the paper's printed eq. (35) (``reaction_torque="paper-eq35"``).
@@ -38,6 +47,7 @@ longitudinal load transfer) is left out with it; the downforce acts at the axles
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -46,12 +56,15 @@ import numpy as np
 
 from fullmodel import aero, brakes, chassis, corner, forces, powertrain, suspension
 from fullmodel.errors import UnknownNameError, VehicleError, close_matches_hint
-from fullmodel.tire import MagicFormula
+from fullmodel.tire import load_tire
 from fullmodel.vehicle import CATALOGUE, Vehicle, check_design_value
 
 __all__ = [
     "STATE_NAMES",
     "CONTROL_NAMES",
+    "ENGINE_CONTROL_NAMES",
+    "PEDAL_CONTROL_NAMES",
+    "PEDALS",
     "SIGNAL_NAMES",
     "VehicleModel",
     "ModelOptions",
@@ -67,7 +80,11 @@ STATE_NAMES = (
     + tuple(f"z_{c}" for c in CORNERS)
 )
 CONTROL_NAMES = ("steer",) + tuple(f"torque_{c}" for c in CORNERS) + ("brake",)
-N_X, N_U = len(STATE_NAMES), len(CONTROL_NAMES)
+ENGINE_CONTROL_NAMES = ("steer", "throttle", "brake")
+# an engine car with one signed pedal (ModelOptions(pedal="single"))
+PEDAL_CONTROL_NAMES = ("steer", "pedal")
+PEDALS = ("single", "separate")
+N_X = len(STATE_NAMES)
 # tire loads of :meth:`VehicleModel.eom_from_loads`, per corner in this order (ISO-W axes)
 LOAD_NAMES = ("fx", "fy", "fz", "mx", "my", "mz")
 
@@ -104,6 +121,10 @@ SIGNAL_NAMES = tuple(f"{s}_{c}" for s in _PER_CORNER for c in CORNERS) + (
     "power_aero",
     "power_damper",
     "total_mass",
+    "engine_torque",
+    "engine_torque_limit",
+    "engine_power",
+    "aero_side_force",
 )
 
 
@@ -117,7 +138,13 @@ class ModelOptions:
     times the kinematic tables' jounce range; brake_speed_smoothing [rad/s]: friction torque
     ~ tanh(omega / eps); reaction_torque: ``"physical"`` or ``"paper-eq35"`` (where the tire
     forces act, :mod:`fullmodel.forces`); brakes: ``"physical"`` (balance, regeneration) or
-    ``"ideal"`` (:mod:`fullmodel.brakes`).
+    ``"ideal"`` (:mod:`fullmodel.brakes`); pedal (engine cars): one ``"single"`` signed pedal
+    (default) or ``"separate"`` throttle and brake controls (module docstring; with two pedals
+    the limebeer-2014-f1 lap on Catalunya brakes with the throttle open at 7-19 nodes, in
+    node-to-node alternation that chicane's time-rate smoothing does not remove);
+    pedal_smoothing: width of the single pedal's smooth positive and negative parts (1e-3: at
+    fastest-lap's 1e-5, its ``smooth_throttle_coeff``, the same lap ran into IPOPT's 1500
+    iterations; 1e-3 took 128, 1e-2 took 290 and cost 0.1 s of lap).
     """
 
     slip_speed_floor: float = 0.5
@@ -127,11 +154,18 @@ class ModelOptions:
     brake_speed_smoothing: float = 0.1
     reaction_torque: str = "physical"
     brakes: str = "physical"
+    pedal: str = "single"
+    pedal_smoothing: float = 1e-3
 
     def __post_init__(self):
+        if not (math.isfinite(self.pedal_smoothing) and self.pedal_smoothing > 0):
+            raise VehicleError(
+                f"ModelOptions.pedal_smoothing = {self.pedal_smoothing!r}: must be > 0"
+            )
         for name, choices in (
             ("reaction_torque", forces.REACTION_TORQUE),
             ("brakes", brakes.BRAKE_MODELS),
+            ("pedal", PEDALS),
         ):
             value = getattr(self, name)
             if value not in choices:
@@ -162,13 +196,18 @@ def _quantities(vehicle: Vehicle, p: dict) -> dict:
         motion_ratio=[v.suspension_front.motion_ratio, v.suspension_rear.motion_ratio],
         arb_stiffness=[v.antiroll_front.stiffness, v.antiroll_rear.stiffness],
         arb_scale=[v.antiroll_front.scale, v.antiroll_rear.scale],
-        power_total_kw=pt.total_power_kw,
-        power_rear_kw=pt.power_rear_kw,
-        base_speed_rpm=[pt.front.base_speed_rpm, pt.rear.base_speed_rpm],
-        cpsr=[pt.front.cpsr, pt.rear.cpsr],
-        gear_ratio=[pt.front.gear_ratio, pt.rear.gear_ratio],
         brake_balance=v.brakes.balance,
     )
+    if v.powertrain_kind == "engine":
+        q.update(engine_power_kw=pt.power_kw, gear_ratio=[1.0, 1.0])
+    else:
+        q.update(
+            power_total_kw=pt.total_power_kw,
+            power_rear_kw=pt.power_rear_kw,
+            base_speed_rpm=[pt.front.base_speed_rpm, pt.rear.base_speed_rpm],
+            cpsr=[pt.front.cpsr, pt.rear.cpsr],
+            gear_ratio=[pt.front.gear_ratio, pt.rear.gear_ratio],
+        )
     axle = {"front": 0, "rear": 1}
     for name, value in p.items():
         base, _, side = name.rpartition("_")
@@ -176,7 +215,7 @@ def _quantities(vehicle: Vehicle, p: dict) -> dict:
             q[name] = [value, value]
         elif base in ("base_speed_rpm", "cpsr", "gear_ratio") and side in axle:
             q[base][axle[side]] = value
-        elif name in ("power_rear_kw", "brake_balance"):
+        elif name in ("power_rear_kw", "brake_balance", "engine_power_kw"):
             q[name] = value
         elif name == "cog_to_front_axle":
             wheelbase = q["lf"] + q["lr"]
@@ -214,7 +253,12 @@ class _Masses:
 
 def _masses(vehicle: Vehicle, q: dict) -> _Masses:
     """Powertrain masses (eq. 58) and rotor inertias, and where they sit: in the sprung mass
-    (on-board) or in the unsprung masses (in-wheel)."""
+    (on-board) or in the unsprung masses (in-wheel). An engine and its gearbox are part of the
+    body mass (no motor masses, no rotor inertia on the wheels)."""
+    if vehicle.powertrain_kind == "engine":
+        m_u, m_s = list(q["unsprung_mass"]), q["body_mass"]
+        zeros = [0.0] * 4
+        return _Masses(zeros, zeros, zeros, m_s, m_u, list(q["wheel_inertia"]), m_s + sum(m_u))
     comps = vehicle.powertrain.components
     power_axle = [q["power_total_kw"] - q["power_rear_kw"], q["power_rear_kw"]]
     motor_power = [power_axle[a] / 2 for a in AXLE]
@@ -293,6 +337,7 @@ class VehicleModel:
                 raise VehicleError(
                     f"design variable {name!r} is structural; build one model per value"
                 )
+            CATALOGUE[name].check_applies(vehicle)
         for uniform in ("base_speed_rpm", "cpsr", "gear_ratio"):
             if uniform in names and any(
                 n in names for n in (f"{uniform}_front", f"{uniform}_rear")
@@ -302,10 +347,13 @@ class VehicleModel:
         self.design_variables = names
         self.options = options
         self.p0 = np.array([CATALOGUE[n].get(vehicle) for n in names], dtype=float)
-        self.tires = (
-            MagicFormula.from_tir(vehicle.tires.front),
-            MagicFormula.from_tir(vehicle.tires.rear),
-        )
+        self.tires = (load_tire(vehicle.tires.front), load_tire(vehicle.tires.rear))
+        if vehicle.powertrain_kind != "engine":
+            self.control_names = CONTROL_NAMES
+        elif options.pedal == "single":
+            self.control_names = PEDAL_CONTROL_NAMES
+        else:
+            self.control_names = ENGINE_CONTROL_NAMES
         self._build()
 
     # ------------------------------------------------------------------ building
@@ -316,7 +364,7 @@ class VehicleModel:
         eom, mass_terms = self._chassis_equations(b)
         ctx, sig, pe_elastic = self._context(b)
         loads, slip_signals = self._tire_loads(b, ctx)
-        motor, friction, drive_signals = self._wheel_torques(b)
+        motor, friction, drive_signals = self._wheel_torques(b, ctx)
         Q, powers = self._generalized_forces(ctx, loads, motor, friction)
         sig.update(slip_signals)
         sig.update(drive_signals)
@@ -339,7 +387,7 @@ class VehicleModel:
         return _Symbols(
             p=p,
             x=x,
-            u=ca.SX.sym("u", N_U),
+            u=ca.SX.sym("u", len(self.control_names)),
             road=ca.SX.sym("road", 8),  # road height under each wheel [m] and its rate [m/s]
             q=q,
             mass=_masses(self.vehicle, q),
@@ -444,6 +492,8 @@ class VehicleModel:
         """``signals`` and ``signals_road``: the named outputs of :data:`SIGNAL_NAMES`."""
         x, g, mass = b.x, self.vehicle.gravity, b.mass
         pe = mass.sprung * g * x[16] + sum(mass.unsprung[i] * g * x[20 + i] for i in range(4))
+        engine = sig.pop("_engine")
+        side = sig.pop("_side")
         scalars = [
             *sig.pop("_aero"),
             self._kinetic(b.conf.q, b.conf.dq, b.p),
@@ -454,6 +504,8 @@ class VehicleModel:
             powers["aero"],
             powers["damper"],
             mass.total,
+            *engine,
+            side,
         ]
         flat = ca.vertcat(*[ca.vertcat(*sig[k]) for k in _PER_CORNER], *scalars)
         self.signals_road = ca.Function(
@@ -592,12 +644,14 @@ class VehicleModel:
         for i in range(4):
             Q[6 + i] += -mass.unsprung[i] * v.gravity
         # aerodynamics (eq. 33)
-        drag, down_f, down_r = aero.aero_forces(v.aero, x[0], opt.drag_speed_smoothing)
+        drag, down_f, down_r, side = aero.aero_forces(
+            v.aero, x[0], opt.drag_speed_smoothing, vy=x[1]
+        )
         Q_aero = ca.SX.zeros(chassis.N_Q)
         for point, force in (
             (
                 chassis.body_point(s, 0.0, 0.0, v.aero.drag_height - q["cog_height"]),
-                ca.vertcat(-drag, 0, 0),
+                ca.vertcat(-drag, -side if isinstance(side, ca.SX) else 0, 0),
             ),
             (chassis.body_point(s, q["lf"], 0.0, 0.0), ca.vertcat(0, 0, -down_f)),
             (chassis.body_point(s, -q["lr"], 0.0, 0.0), ca.vertcat(0, 0, -down_r)),
@@ -605,6 +659,7 @@ class VehicleModel:
             Q_aero += conf.force(point, force)
         powers["aero"] = ca.dot(Q_aero, conf.dq)
         sig["_aero"] = [drag, down_f, down_r]
+        sig["_side"] = side if isinstance(side, ca.SX) else ca.SX(0.0)
         ctx = _Context(conf, self._x_w, self._y_w, deltas, inclination, radius, Q + Q_aero, powers)
         return ctx, sig, pe
 
@@ -634,12 +689,14 @@ class VehicleModel:
             sig["wheel_vx"][i] = vxw
         return loads, sig
 
-    def _wheel_torques(self, b: _Symbols):
-        """Motor torques (regeneration included) and friction-brake torques of the four wheels
-        (:mod:`fullmodel.brakes`); their sum drives each wheel."""
-        x, u, q, mass = b.x, b.u, b.q, b.mass
+    def _wheel_torques(self, b: _Symbols, ctx: _Context):
+        """Drive torques (the motors', regeneration included, or the engine's through its
+        differential) and friction-brake torques of the four wheels (:mod:`fullmodel.brakes`);
+        their sum drives each wheel."""
+        x, q = b.x, b.q
         omega = x[10:14]
         shares = brakes.axle_shares(q["brake_balance"])
+        demand = self.brake_demand(b.u, q["brake_balance"])
         physical = self.options.brakes == "physical"
         sig = {
             k: [None] * 4
@@ -651,18 +708,29 @@ class VehicleModel:
                 "brake_torque",
             )
         }
-        motor, friction_all = [], []
+        friction_all = []
         for i in range(4):
-            a = AXLE[i]
             friction = (
                 brakes.friction_torque(
-                    shares[i], u[5], omega[i], self.options.brake_speed_smoothing
+                    shares[i], demand, omega[i], self.options.brake_speed_smoothing
                 )
                 if physical
                 else 0.0
             )
-            motor.append(u[1 + i])
             friction_all.append(friction)
+            sig["brake_torque"][i] = friction
+        if self.vehicle.powertrain_kind == "engine":
+            motor = self._engine_torques(b, ctx, sig)
+        else:
+            motor = self._motor_torques(b, sig)
+        return motor, friction_all, sig
+
+    def _motor_torques(self, b: _Symbols, sig: dict) -> list:
+        """The four motor torques (controls 1-4) and their signals (eqs. 9-11)."""
+        x, u, q, mass = b.x, b.u, b.q, b.mass
+        omega = x[10:14]
+        for i in range(4):
+            a = AXLE[i]
             ig = q["gear_ratio"][a]
             n_motor = omega[i] * ig / powertrain.RPM_TO_RAD_S
             sig["motor_speed_rpm"][i] = n_motor
@@ -673,8 +741,36 @@ class VehicleModel:
             sig["motor_speed_limit_rpm"][i] = powertrain.motor_speed_limit(
                 q["base_speed_rpm"][a], q["cpsr"][a]
             )
-            sig["brake_torque"][i] = friction
-        return motor, friction_all, sig
+        zero = ca.SX(0.0)
+        sig["_engine"] = [zero, zero, zero]
+        return [u[1 + i] for i in range(4)]
+
+    def _engine_torques(self, b: _Symbols, ctx: _Context, sig: dict) -> list:
+        """The engine's torque at the driven axle, throttle x its envelope at the axle's spin
+        relative to the body (:func:`fullmodel.powertrain.engine_torque_limit`), split by the
+        differential; the other axle is not driven. The per-corner motor signals hold the
+        wheels' drive torque and spin speed [rpm]; there are no motor limits (0)."""
+        x, u, q = b.x, b.u, b.q
+        pt = self.vehicle.powertrain
+        omega, wr, wp = x[10:14], x[3], x[4]
+        # spin relative to the body (the speed a torque between wheel and body works at)
+        rel = [omega[i] + ca.sin(ctx.delta[i]) * wr - ca.cos(ctx.delta[i]) * wp for i in range(4)]
+        right, left = (0, 1) if pt.driven_axle == "front" else (2, 3)
+        axle_speed = 0.5 * (rel[right] + rel[left])
+        limit = powertrain.engine_torque_limit(axle_speed, q["engine_power_kw"], pt.max_torque)
+        torque = self.throttle(u) * limit
+        t_left, t_right = powertrain.differential_torques(
+            torque, omega[left], omega[right], pt.differential_stiffness
+        )
+        motor = [ca.SX(0.0)] * 4
+        motor[left], motor[right] = t_left, t_right
+        for i in range(4):
+            sig["motor_speed_rpm"][i] = omega[i] / powertrain.RPM_TO_RAD_S
+            sig["motor_torque"][i] = motor[i]
+            sig["motor_torque_limit"][i] = ca.SX(0.0)
+            sig["motor_speed_limit_rpm"][i] = ca.SX(0.0)
+        sig["_engine"] = [torque, limit, torque * axle_speed]
+        return motor
 
     def _generalized_forces(self, ctx: _Context, loads, motor, friction):
         """Q of the tire loads and of the motor and friction torques (where they act:
@@ -691,6 +787,34 @@ class VehicleModel:
             Q["brake"] += forces.wheel_torque_generalized_force(i, ctx.delta[i], friction[i])
         powers = {name: ca.dot(value, dq) for name, value in Q.items()}
         return ctx.Q_other + Q["tire"] + Q["motor"] + Q["brake"], powers
+
+    def full_brake_demand(self, balance=None):
+        """The brake demand [N m] that takes one axle to its maximum friction torque with the
+        front share ``balance`` (a number or an expression; default the vehicle's): the single
+        pedal's full travel, so that no axle is ever asked for more than its maximum."""
+        b = self.vehicle.brakes
+        balance = b.balance if balance is None else balance
+        if isinstance(balance, (int, float)):
+            return min(b.max_torque_front / balance, b.max_torque_rear / (1.0 - balance))
+        return ca.fmin(b.max_torque_front / balance, b.max_torque_rear / (1.0 - balance))
+
+    def _pedal_parts(self, pedal):
+        eps = self.options.pedal_smoothing
+        root = ca.sqrt(pedal * pedal + eps * eps)
+        return 0.5 * (pedal + root), 0.5 * (root - pedal)
+
+    def throttle(self, u):
+        """The engine throttle in [0, 1] of the control vector ``u`` (engine cars)."""
+        if self.control_names == PEDAL_CONTROL_NAMES:
+            return self._pedal_parts(u[1])[0]
+        return u[1]
+
+    def brake_demand(self, u, balance=None):
+        """The friction-brake demand [N m] of the control vector ``u`` (with the brake
+        balance ``balance`` for a single pedal: :meth:`full_brake_demand`)."""
+        if self.control_names == PEDAL_CONTROL_NAMES:
+            return self.full_brake_demand(balance) * self._pedal_parts(u[1])[1]
+        return u[-1]
 
     def brake_balance(self, p):
         """Front share of the friction brake torque for the parameter vector ``p``."""

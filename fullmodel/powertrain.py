@@ -1,4 +1,5 @@
-"""Electric powertrain: torque envelope (eqs. 9-11) and mass model (eqs. 57-58).
+"""Powertrains: the electric motors' torque envelope (eqs. 9-11) and mass model (eqs. 57-58),
+and a conventional engine with a differential on one axle.
 
 Every function works on floats and on CasADi symbols alike (plain arithmetic and ``casadi``
 operators), so the same code serves numbers and the NLP.
@@ -37,6 +38,8 @@ __all__ = [
     "corner_powertrain_mass",
     "powertrain_mass",
     "rotor_inertia",
+    "engine_torque_limit",
+    "differential_torques",
 ]
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
@@ -109,3 +112,30 @@ def rotor_inertia(power_kw, base_speed_rpm, components):
     """
     m_d = motor_mass(power_kw, base_speed_rpm, components.motor_mass_factor)
     return components.rotor_inertia_coefficient * m_d ** (5.0 / 3.0)
+
+
+def engine_torque_limit(axle_speed, power_kw, max_torque, *, smoothing=1.0):
+    """Most torque an engine gives its driven axle [N m] at the axle's spin ``axle_speed``
+    [rad/s] (the mean of the two driven wheels, relative to the body).
+
+    P_max / omega at speed (the power cap); at low speed the torque tops out at ``max_torque``:
+    the same rounded corner as the motors' envelope (:func:`motor_torque_limit`), a smooth
+    maximum of |omega| and the corner speed omega_c = P_max / max_torque over ``smoothing``
+    rad/s, so that torque x speed never exceeds P_max.
+    """
+    omega_abs = ca.sqrt(axle_speed * axle_speed + 1e-4)
+    corner = 1000.0 * power_kw / max_torque
+    d = omega_abs - corner
+    omega_eff = corner + 0.5 * (d + ca.sqrt(d * d + smoothing**2))
+    return 1000.0 * power_kw / omega_eff
+
+
+def differential_torques(axle_torque, omega_left, omega_right, stiffness):
+    """Drive torques (left, right) [N m] of a viscous differential: half the axle torque each,
+    and k_d (omega_left - omega_right) moved from the faster wheel to the slower one, so the
+    wheels' power is the engine's less k_d (omega_left - omega_right)^2 (the differential's
+    dissipation). The model of fastest-lap's ``differential_stiffness`` (its axle_car_3dof), which
+    cites Dal Bianco, Lot and Gadola, "Minimum time optimal control simulation of a GP2 race
+    car", Proc. IMechE Part D 232 (2018)."""
+    shift = stiffness * (omega_left - omega_right)
+    return 0.5 * axle_torque - shift, 0.5 * axle_torque + shift

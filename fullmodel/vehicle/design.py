@@ -2,9 +2,12 @@
 
 The catalogue holds the 14 design parameters of the paper's eq. (70), the uniform-motor
 parameters of eq. (67), the unsprung masses and rotational inertia of Tables III-IV, the
-powertrain mounting and, beyond the paper, the friction brake balance. Each entry has the
-paper's symbol, a unit, the default of the ``yu2018-f3-electric`` preset and typical bounds
-with a linear or log scale. Bounds are those of a design search, not validity limits:
+powertrain mounting and, beyond the paper, the friction brake balance and the power of an
+engine powertrain. Each entry has the paper's symbol, a unit, the default of the
+``yu2018-f3-electric`` preset (of fastest-lap's ``limebeer-2014-f1`` car for the engine) and
+typical bounds with a linear or log scale, and says which powertrains it means something for
+(the motor variables are the electric car's; ``engine_power_kw`` the engine car's). Bounds are
+those of a design search, not validity limits:
 :func:`apply_design` accepts any physically valid value and the vehicle dataclasses reject the
 invalid ones.
 """
@@ -16,7 +19,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 
 from fullmodel.errors import UnknownNameError, VehicleError, close_matches_hint
-from fullmodel.vehicle.parameters import MOUNTINGS, Vehicle
+from fullmodel.vehicle.parameters import MOUNTINGS, POWERTRAIN_KINDS, Vehicle
 
 __all__ = [
     "DesignVariable",
@@ -35,7 +38,8 @@ class DesignVariable:
     name: catalogue key; symbol: the paper's symbol; unit: SI or the unit in the name;
     default: value in the default preset; low, high: typical search bounds; scale: ``"linear"``
     or ``"log"``; choices: the values of a categorical variable (then low/high are unused);
-    source: equation or table of the paper; description: one line.
+    source: equation or table of the paper; description: one line; powertrains: the kinds of
+    powertrain (:data:`~fullmodel.vehicle.parameters.POWERTRAIN_KINDS`) it means something for.
     """
 
     name: str
@@ -48,6 +52,7 @@ class DesignVariable:
     source: str
     description: str
     choices: tuple[str, ...] = ()
+    powertrains: tuple[str, ...] = POWERTRAIN_KINDS
     _get: Callable[[Vehicle], float | str] | None = None
     _set: Callable[[Vehicle, float | str], Vehicle] | None = None
 
@@ -55,8 +60,24 @@ class DesignVariable:
     def categorical(self) -> bool:
         return bool(self.choices)
 
+    def applies_to(self, vehicle: Vehicle) -> bool:
+        """Whether the variable means something for ``vehicle``'s powertrain."""
+        return vehicle.powertrain_kind in self.powertrains
+
+    def check_applies(self, vehicle: Vehicle) -> None:
+        """Raise VehicleError when the variable means nothing for ``vehicle``'s powertrain."""
+        if not self.applies_to(vehicle):
+            kind = vehicle.powertrain_kind
+            usable = [v.name for v in CATALOGUE.values() if kind in v.powertrains]
+            raise VehicleError(
+                f"design variable {self.name!r} ({self.description}) means nothing for vehicle "
+                f"{vehicle.name!r}: its powertrain is {kind!r}, the variable is for "
+                f"{' or '.join(self.powertrains)}; its design variables are {', '.join(usable)}"
+            )
+
     def get(self, vehicle: Vehicle) -> float | str:
         """The variable's current value on ``vehicle``."""
+        self.check_applies(vehicle)
         return self._get(vehicle)
 
 
@@ -186,6 +207,7 @@ _ENTRIES = [
         "eq. 70",
         "constant-power speed ratio of the front motors",
         _axle_powertrain("front", "cpsr"),
+        powertrains=("electric",),
     ),
     _var(
         "base_speed_rpm_front",
@@ -198,6 +220,7 @@ _ENTRIES = [
         "eq. 70",
         "base speed of the front motors",
         _axle_powertrain("front", "base_speed_rpm"),
+        powertrains=("electric",),
     ),
     _var(
         "gear_ratio_front",
@@ -210,6 +233,7 @@ _ENTRIES = [
         "eq. 70",
         "front single-speed gear ratio",
         _axle_powertrain("front", "gear_ratio"),
+        powertrains=("electric",),
     ),
     _var(
         "cpsr_rear",
@@ -222,6 +246,7 @@ _ENTRIES = [
         "eq. 70",
         "constant-power speed ratio of the rear motors",
         _axle_powertrain("rear", "cpsr"),
+        powertrains=("electric",),
     ),
     _var(
         "base_speed_rpm_rear",
@@ -234,6 +259,7 @@ _ENTRIES = [
         "eq. 70",
         "base speed of the rear motors",
         _axle_powertrain("rear", "base_speed_rpm"),
+        powertrains=("electric",),
     ),
     _var(
         "gear_ratio_rear",
@@ -246,6 +272,7 @@ _ENTRIES = [
         "eq. 70",
         "rear single-speed gear ratio",
         _axle_powertrain("rear", "gear_ratio"),
+        powertrains=("electric",),
     ),
     _var(
         "power_rear_kw",
@@ -258,6 +285,7 @@ _ENTRIES = [
         "eq. 68",
         "maximum power of the rear motor pair; the front pair gets P_max - P_r",
         _member("powertrain", "power_rear_kw"),
+        powertrains=("electric",),
     ),
     _var(
         "cog_to_front_axle",
@@ -355,6 +383,7 @@ _ENTRIES = [
         "eq. 67",
         "base speed of all four motors",
         _both_powertrains("base_speed_rpm"),
+        powertrains=("electric",),
     ),
     _var(
         "cpsr",
@@ -367,6 +396,7 @@ _ENTRIES = [
         "eq. 67",
         "constant-power speed ratio of all four motors",
         _both_powertrains("cpsr"),
+        powertrains=("electric",),
     ),
     _var(
         "gear_ratio",
@@ -379,6 +409,7 @@ _ENTRIES = [
         "eq. 67",
         "gear ratio of all four gearboxes",
         _both_powertrains("gear_ratio"),
+        powertrains=("electric",),
     ),
     # Tables III and IV
     _var(
@@ -431,6 +462,20 @@ _ENTRIES = [
         "front share of the friction brake torque (equal left and right on an axle)",
         _member("brakes", "balance"),
     ),
+    # beyond the paper: the maximum power of an engine powertrain (fastest-lap's f1-3dof cars)
+    _var(
+        "engine_power_kw",
+        "P_max",
+        "kW",
+        735.499,
+        300.0,
+        1000.0,
+        "linear",
+        "chicane (engine)",
+        "maximum power of the engine (engine powertrains)",
+        _member("powertrain", "power_kw"),
+        powertrains=("engine",),
+    ),
     # section V: mounting of the propulsion system
     _var(
         "mounting",
@@ -444,6 +489,7 @@ _ENTRIES = [
         "powertrain in the sprung mass (on-board) or in the wheels (in-wheel)",
         _mounting(),
         choices=MOUNTINGS,
+        powertrains=("electric",),
     ),
 ]
 
@@ -553,6 +599,7 @@ def apply_design(vehicle: Vehicle, design: Mapping[str, float | str]) -> Vehicle
                 "use one or the other"
             )
     for var in variables:
+        var.check_applies(vehicle)
         value = check_design_value(var.name, design[var.name])
         try:
             vehicle = var._set(vehicle, value)

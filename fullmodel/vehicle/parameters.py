@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING
 
 from fullmodel.errors import VehicleError
+
+if TYPE_CHECKING:  # (the tire package imports CasADi; vehicle parameters must not)
+    from fullmodel.tire.simple import SimplePacejkaParameters
 
 __all__ = [
     "CORNERS",
@@ -27,6 +31,9 @@ __all__ = [
     "MotorAndGearbox",
     "AxlePowertrain",
     "Powertrain",
+    "EnginePowertrain",
+    "POWERTRAIN_KINDS",
+    "DRIVEN_AXLES",
     "AxleTires",
     "Brakes",
     "Vehicle",
@@ -34,6 +41,9 @@ __all__ = [
 
 CORNERS = ("fr", "fl", "rr", "rl")
 MOUNTINGS = ("on-board", "in-wheel")
+DRIVEN_AXLES = ("front", "rear")
+# the kinds of powertrain (Vehicle.powertrain_kind): the paper's four motors, or an engine
+POWERTRAIN_KINDS = ("electric", "engine")
 
 
 def _check_positive(obj, *names: str, allow_zero: bool = False) -> None:
@@ -181,7 +191,10 @@ class Aerodynamics:
 
     drag_coefficient C_d, lift coefficients (downforce positive) at the front and rear axle
     C_l,f and C_l,r, reference_area A [m^2], air_density rho [kg/m^3], drag_height h_g: height
-    of the line of action of the drag force [m].
+    of the line of action of the drag force [m] (>= 0; 0 puts it on the ground, where its
+    pitching moment about the contact patches vanishes); drag_direction: ``"body-x"`` (eq. 33:
+    along the body's x axis, with V_x) or ``"airflow"`` (along the relative airflow, with a
+    side force in sideslip: :mod:`fullmodel.aero`).
     """
 
     drag_coefficient: float
@@ -190,10 +203,18 @@ class Aerodynamics:
     reference_area: float
     air_density: float
     drag_height: float
+    drag_direction: str = "body-x"
 
     def __post_init__(self):
-        _check_positive(self, "drag_coefficient", "reference_area", "air_density", "drag_height")
-        _check_positive(self, "lift_coefficient_front", "lift_coefficient_rear", allow_zero=True)
+        if self.drag_direction not in ("body-x", "airflow"):
+            raise VehicleError(
+                f"Aerodynamics.drag_direction = {self.drag_direction!r}: expected 'body-x' or "
+                "'airflow'"
+            )
+        _check_positive(self, "drag_coefficient", "reference_area", "air_density")
+        _check_positive(
+            self, "lift_coefficient_front", "lift_coefficient_rear", "drag_height", allow_zero=True
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -283,6 +304,34 @@ class Powertrain:
 
 
 @dataclass(frozen=True, kw_only=True)
+class EnginePowertrain:
+    """A conventional powertrain: one engine on the driven axle through a differential.
+
+    power_kw: the engine's maximum power P_max [kW]; the torque at the driven axle is capped at
+    P_max / omega (omega the mean spin of the driven wheels relative to the body) and, at low
+    speed, at max_torque [N m] (a smooth minimum of the two, as the motors' envelope);
+    driven_axle: ``"rear"`` or ``"front"``; differential_stiffness: k_d [N m s/rad] of a
+    viscous differential, which moves torque k_d (omega_left - omega_right) from the faster
+    wheel to the slower one (k_d = 0: an open differential). The engine and its gearbox are part
+    of the body mass; the gearbox is not modelled (the torque cap is that of the power).
+    """
+
+    power_kw: float
+    max_torque: float
+    driven_axle: str = "rear"
+    differential_stiffness: float = 0.0
+
+    def __post_init__(self):
+        _check_positive(self, "power_kw", "max_torque")
+        _check_positive(self, "differential_stiffness", allow_zero=True)
+        if self.driven_axle not in DRIVEN_AXLES:
+            raise VehicleError(
+                f"EnginePowertrain.driven_axle = {self.driven_axle!r}: expected one of "
+                f"{', '.join(DRIVEN_AXLES)}"
+            )
+
+
+@dataclass(frozen=True, kw_only=True)
 class Brakes:
     """Hydraulic friction brakes: one pedal, a fixed front/rear balance, equal left and right.
 
@@ -306,10 +355,11 @@ class Brakes:
 
 @dataclass(frozen=True, kw_only=True)
 class AxleTires:
-    """Tire property files (``.tir``) of the front and rear axle, resolved paths."""
+    """The tires of the front and rear axle: a resolved ``.tir`` path (Magic Formula) or
+    the parameters of the simple Pacejka tire (:mod:`fullmodel.tire.simple`)."""
 
-    front: str
-    rear: str
+    front: str | SimplePacejkaParameters
+    rear: str | SimplePacejkaParameters
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -326,8 +376,13 @@ class Vehicle:
     kinematics_front: AxleKinematics
     kinematics_rear: AxleKinematics
     aero: Aerodynamics
-    powertrain: Powertrain
+    powertrain: Powertrain | EnginePowertrain
     brakes: Brakes
     tires: AxleTires
     sources: dict = field(default_factory=dict, compare=False, repr=False)
     gravity: float = 9.81
+
+    @property
+    def powertrain_kind(self) -> str:
+        """``"electric"`` (the paper's motors) or ``"engine"`` (:data:`POWERTRAIN_KINDS`)."""
+        return "engine" if isinstance(self.powertrain, EnginePowertrain) else "electric"
