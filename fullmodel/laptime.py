@@ -8,7 +8,8 @@ Formulation (sections II and IV of the paper, with the choices of OCP_NOTES):
 * states: the 21 dynamic states of :class:`~fullmodel.model.VehicleModel` (global X, Y, yaw are
   replaced by) the lateral offset n and heading error chi of the curvilinear frame (eq. 7);
 * controls: steering input, four motor torques at the wheels (eq. 8) and the friction-brake
-  demand (:mod:`fullmodel.brakes`);
+  demand (:mod:`fullmodel.brakes`); an engine car's throttle and brake demand, or its one
+  signed pedal (:data:`fullmodel.model.ENGINE_CONTROL_NAMES`, ``PEDAL_CONTROL_NAMES``);
 * path constraints: the motor torque envelope (eq. 11) on both sides (driving and
   regenerating), motor speed <= N_max (eq. 9-10), the motors' total power between minus the
   battery's charge power and P_max, each axle's friction brake torque within its maximum,
@@ -58,7 +59,7 @@ import numpy as np
 import pandas as pd
 
 from fullmodel.errors import ChicaneError, UnknownNameError, close_matches_hint
-from fullmodel.model import CONTROL_NAMES, SIGNAL_NAMES, STATE_NAMES, ModelOptions, VehicleModel
+from fullmodel.model import SIGNAL_NAMES, STATE_NAMES, ModelOptions, VehicleModel
 from fullmodel.qss import envelope, qss_lap
 from fullmodel.simulation import static_equilibrium
 from fullmodel.track import Track, load_track
@@ -102,7 +103,9 @@ _SCALE = (
     | {f"omega_{c}": 150.0 for c in CORNERS}
     | {f"z_{c}": 0.01 for c in CORNERS}
 )
-_USCALE = dict(steer=0.5, brake=2000.0) | {f"torque_{c}": 800.0 for c in CORNERS}
+_USCALE = dict(steer=0.5, brake=2000.0, throttle=1.0, pedal=1.0) | {
+    f"torque_{c}": 800.0 for c in CORNERS
+}
 # generalised accelerations [X'', Y'', Z'', roll'', pitch'', yaw'', z_i'', omega_i'] and the
 # generalised forces that scale their residuals
 _ASCALE = np.array([10.0, 10.0, 2.0, 5.0, 5.0, 2.0] + [20.0] * 4 + [100.0] * 4)
@@ -113,7 +116,10 @@ _RSCALE = np.array([5000.0, 5000.0, 1000.0, 500.0, 1000.0, 1000.0] + [500.0] * 4
 # (2 rad/s at the wheel: 115 deg/s), and the actuators' own speed for the torques (a motor
 # reaches 500 N m at the wheel in ~20 ms, hydraulic brakes their full torque in ~0.1 s), so
 # that the penalty smooths the steering and only the torques' node-to-node jumps
-CONTROL_RATE_REF = dict(steer=2.0, brake=50000.0) | {f"torque_{c}": 25000.0 for c in CORNERS}
+# (an engine's throttle: closed to open in 0.1 s)
+CONTROL_RATE_REF = dict(steer=2.0, brake=50000.0, throttle=10.0, pedal=10.0) | {
+    f"torque_{c}": 25000.0 for c in CORNERS
+}
 # the smoothing weight (module docstring: what it costs and what it buys)
 CONTROL_RATE_WEIGHT = 5e-3
 
@@ -213,7 +219,17 @@ class LapTimeProblem:
     start towards the analytic centre: Catalunya stuck at 162 s), ``model_options``
     (:class:`~fullmodel.model.ModelOptions`: force points, brake model),
     ``control_rate_weight`` and ``control_rate_ref`` (the smoothing term, module docstring),
-    ``ipopt_options`` (extra IPOPT options, without the ``ipopt.`` prefix).
+    ``ipopt_options`` (extra IPOPT options, without the ``ipopt.`` prefix), ``half_width`` [m]
+    (the car's half width for the track limits; default half the wider track + 0.15 m),
+    ``arc_length_weights`` (fastest-lap's control regularisation, weight per control of the
+    integral of (du/ds)^2 ds: :meth:`_arc_length_penalty`; ``{"steer": 50, "pedal": 0.016}``
+    are the peer's for its F1 lap; it adds to ``control_rate_weight``'s term and is part of
+    ``objective``, not of ``lap_time_s``).
+
+    An engine car (:class:`~fullmodel.vehicle.EnginePowertrain`) has the model's engine
+    controls (:attr:`~fullmodel.model.VehicleModel.control_names`): the throttle in [0, 1] (its
+    envelope is the engine's, so no motor or battery constraints) and the brake demand, or one
+    signed pedal in [-1, 1] with ``ModelOptions(pedal="single")``.
 
     Cold starts set the equality multipliers to zero (``constr_mult_init_max`` 0) and the
     bound multipliers to mu/slack (``bound_mult_init_method`` "mu-based"). IPOPT's default
@@ -277,6 +293,8 @@ class LapTimeProblem:
         threads: int = 1,
         warm_mu_init: float = 1e-8,
         warm_max_iter: int = 40,
+        half_width: float | None = None,
+        arc_length_weights: dict | None = None,
     ):
         if scheme not in SCHEMES:
             raise ProblemError(f"scheme = {scheme!r}; expected one of {', '.join(SCHEMES)}")
@@ -292,6 +310,8 @@ class LapTimeProblem:
             raise ProblemError(f"threads = {threads!r}; expected an integer >= 1")
         if not spacing > 0:
             raise ProblemError(f"spacing = {spacing!r} m: must be > 0")
+        if half_width is not None and not (np.isfinite(half_width) and half_width > 0):
+            raise ProblemError(f"half_width = {half_width!r} m: must be finite and > 0")
         for name in design_variables:
             if name not in CATALOGUE:
                 raise UnknownNameError(
@@ -306,6 +326,13 @@ class LapTimeProblem:
         self.model = VehicleModel(
             vehicle, self.design_variables, options=model_options or ModelOptions()
         )
+        self.control_names = self.model.control_names
+        self.engine = vehicle.powertrain_kind == "engine"
+        if self.engine and self.model.options.brakes != "physical":
+            raise ProblemError(
+                "model_options.brakes = 'ideal' needs the electric motors (their torques are the "
+                "brakes); an engine car has friction brakes: use brakes='physical'"
+            )
         self.options = dict(
             hessian=hessian,
             jacobian=jacobian,
@@ -324,6 +351,8 @@ class LapTimeProblem:
             warm_max_iter=int(warm_max_iter),
         )
         self._cold_iterations: list[int] = []  # successful cold solves (_warm_cap)
+        self._half_width_given = half_width
+        self.arc_length_weights = self._check_arc_length_weights(arc_length_weights)
         self.control_rate_ref = dict(CONTROL_RATE_REF) | dict(control_rate_ref or {})
         self.limits = dict(
             fz_min=fz_min,
@@ -354,7 +383,7 @@ class LapTimeProblem:
         ):
             self._ref[OCP_STATES.index(name)] = 0.0
         self._xs = np.array([_SCALE[n] for n in OCP_STATES])
-        self._us = np.array([_USCALE[n] for n in CONTROL_NAMES])
+        self._us = np.array([_USCALE[n] for n in self.control_names])
         self._build_node_function()
         self._solvers: dict[tuple, tuple] = {}
         self._nlps: dict[tuple, tuple | None] = {}
@@ -364,7 +393,7 @@ class LapTimeProblem:
     # ------------------------------------------------------------------ node function
     def _build_node_function(self) -> None:
         m = self.model
-        nx, nu = len(OCP_STATES), len(CONTROL_NAMES)
+        nx, nu = len(OCP_STATES), len(self.control_names)
         xi = ca.SX.sym("xi", nx)
         ui = ca.SX.sym("ui", nu)
         ai = ca.SX.sym("ai", len(_ASCALE))  # scaled generalised accelerations (implicit form)
@@ -404,22 +433,13 @@ class LapTimeProblem:
             bound(s_(f"slip_angle_{c}") / lim["slip_angle_max"], -1.0, 1.0)
         for c in CORNERS:
             bound((s_(f"fz_{c}") - lim["fz_min"]) / 1000.0, 0.0)
-        for i, c in enumerate(CORNERS):
-            envelope = s_(f"motor_torque_limit_{c}") * m.gear_ratio(i, p)  # eq. 11, at the wheel
-            bound((envelope - u[1 + i]) / 800.0, 0.0)
-            if physical:  # regeneration: the same envelope on the other side
-                bound((envelope + u[1 + i]) / 800.0, 0.0)
-            bound((s_(f"motor_speed_limit_rpm_{c}") - s_(f"motor_speed_rpm_{c}")) / 1000.0, 0.0)
-        power = s_("power_motor")
-        pt = self.vehicle.powertrain
-        p_max = 1000.0 * pt.total_power_kw
-        bound((p_max - power) / p_max, 0.0)  # the battery's discharge power
-        if physical:
-            bound((power + 1000.0 * pt.charge_power_kw) / p_max, 0.0)  # ... and charge power
+        if not self.engine:  # an engine's envelope is the throttle's bound (throttle <= 1)
+            self._motor_constraints(m, u, p, s_, bound, physical)
+        if physical and "brake" in self.control_names:  # (a single pedal stays within them)
             balance = m.brake_balance(p)
             brake = self.vehicle.brakes
-            bound((brake.max_torque_front - balance * u[5]) / 1000.0, 0.0)
-            bound((brake.max_torque_rear - (1.0 - balance) * u[5]) / 1000.0, 0.0)
+            bound((brake.max_torque_front - balance * u[-1]) / 1000.0, 0.0)
+            bound((brake.max_torque_rear - (1.0 - balance) * u[-1]) / 1000.0, 0.0)
         self._g_bounds = (lo, hi)
         self.node = ca.Function(
             "node",
@@ -438,6 +458,22 @@ class LapTimeProblem:
         self._accel = ca.Function(
             "accel", [xi, ui, p], [self._accelerations(m, full, u, p) / _ASCALE]
         )
+
+    def _motor_constraints(self, m, u, p, s_, bound, physical) -> None:
+        """The electric powertrain's path constraints: each motor's torque envelope (eq. 11)
+        on both sides, its speed limit (eqs. 9-10) and the battery's power."""
+        for i, c in enumerate(CORNERS):
+            envelope = s_(f"motor_torque_limit_{c}") * m.gear_ratio(i, p)  # eq. 11, at the wheel
+            bound((envelope - u[1 + i]) / 800.0, 0.0)
+            if physical:  # regeneration: the same envelope on the other side
+                bound((envelope + u[1 + i]) / 800.0, 0.0)
+            bound((s_(f"motor_speed_limit_rpm_{c}") - s_(f"motor_speed_rpm_{c}")) / 1000.0, 0.0)
+        power = s_("power_motor")
+        pt = self.vehicle.powertrain
+        p_max = 1000.0 * pt.total_power_kw
+        bound((p_max - power) / p_max, 0.0)  # the battery's discharge power
+        if physical:
+            bound((power + 1000.0 * pt.charge_power_kw) / p_max, 0.0)  # ... and charge power
 
     @staticmethod
     def _accelerations(m, full, u, p):
@@ -519,7 +555,7 @@ class LapTimeProblem:
     def _decision_symbols(self, free):
         """The NLP's decision variables w = (X, U, A[, XM, UM, AM], P_free), the parameters
         P_par and the design vector P the node functions see (free entries from w)."""
-        nx, nu, N = len(OCP_STATES), len(CONTROL_NAMES), self.n_intervals
+        nx, nu, N = len(OCP_STATES), len(self.control_names), self.n_intervals
         hs = self.scheme == "hermite-simpson"
         n_nodes = N if self.track.closed else N + 1  # closed: node N is node 0
         na = len(_ASCALE)
@@ -574,7 +610,7 @@ class LapTimeProblem:
             lap_time = ca.sum2((DT_k + DT_k1) * H / 2)
         smoothing = self._control_rate_penalty(
             sym["U"], sym["UM"], DT, DTM if hs else None, h, idx_next, N
-        )
+        ) + self._arc_length_penalty(sym["U"], sym["UM"], h, N)
         g_parts = [ca.vec(d) for d in defects] + [ca.vec(G)]
         lbg = [np.zeros(int(d.numel())) for d in defects]
         ubg = [np.zeros(int(d.numel())) for d in defects]
@@ -765,7 +801,7 @@ class LapTimeProblem:
             z = np.concatenate(
                 [
                     (x - self._ref) / self._xs,
-                    np.zeros(len(CONTROL_NAMES) + len(_ASCALE)),
+                    np.zeros(len(self.control_names) + len(_ASCALE)),
                     self.model.params({}),
                 ]
             )
@@ -871,10 +907,57 @@ class LapTimeProblem:
         dts = ca.horzcat(dts, DT[:, 0] if closed else DT[:, N])
         n_pieces = seq.shape[1] - 1
         tau = 0.5 * (dts[:, :n_pieces] + dts[:, 1:]) * ca.DM(ds).T  # time of each piece [s]
-        ref = np.array([self.control_rate_ref[n] for n in CONTROL_NAMES])
+        ref = np.array([self.control_rate_ref[n] for n in self.control_names])
         step = (seq[:, 1:] - seq[:, :n_pieces]) * ca.repmat(ca.DM(self._us / ref), 1, n_pieces)
         # (step / tau)^2 * tau: the squared rate in units of the reference rate, times the time
         return weight * ca.sum2(ca.sum1(step * step) / tau)
+
+    def _check_arc_length_weights(self, weights) -> dict:
+        """Validate ``arc_length_weights``: names of this car's controls, or ``pedal`` for an
+        engine car; finite weights >= 0."""
+        allowed = tuple(self.control_names) + (("pedal",) if self.engine else ())
+        out = {}
+        for name, value in dict(weights or {}).items():
+            if name not in allowed:
+                raise UnknownNameError(
+                    f"arc_length_weights: unknown control {name!r}; "
+                    f"{close_matches_hint(name, allowed)}"
+                )
+            if not (np.isfinite(value) and value >= 0):
+                raise ProblemError(f"arc_length_weights[{name!r}] = {value!r}: must be >= 0")
+            if value > 0:
+                out[name] = float(value)
+        return out
+
+    def _arc_length_penalty(self, U, UM, h, N):
+        """fastest-lap's control regularisation: sum over the controls of w * integral of
+        (du/ds)^2 ds, on the controls in the order the car meets them, in the peer's units:
+        ``steer`` as the road-wheel angle [rad] (the input over the steering ratio), ``pedal``
+        (engine car) throttle - brake / full brake demand in [-1, 1] (its signed throttle),
+        any other control in its own unit; 0 when no weight is given."""
+        if not self.arc_length_weights:
+            return ca.MX(0.0)
+        nu = U.shape[0]
+        if UM is None:
+            seq, ds = U[:, :N], h
+        else:
+            seq = ca.reshape(ca.vertcat(U[:, :N], UM), nu, 2 * N)
+            ds = np.repeat(h / 2, 2)
+        seq = ca.horzcat(seq, U[:, 0] if self.track.closed else U[:, N])
+        seq = seq * ca.repmat(ca.DM(self._us), 1, seq.shape[1])  # physical units
+        names = list(self.control_names)
+        total = ca.MX(0.0)
+        for name, weight in self.arc_length_weights.items():
+            if name == "pedal" and "pedal" not in names:
+                full = self.model.full_brake_demand()
+                row = seq[names.index("throttle"), :] - seq[names.index("brake"), :] / full
+            elif name == "steer":
+                row = seq[names.index("steer"), :] / self.model.steering_ratio
+            else:
+                row = seq[names.index(name), :]
+            step = row[:, 1:] - row[:, :-1]
+            total += weight * ca.sum2(step * step / ca.DM(ds).T)
+        return total
 
     # ------------------------------------------------------------------ guesses and bounds
     def _bounds(self, layout, free, free_bounds):
@@ -891,7 +974,11 @@ class LapTimeProblem:
         i_chi = OCP_STATES.index("chi")
         xlo[i_chi], xhi[i_chi] = -1.0 / self._xs[i_chi], 1.0 / self._xs[i_chi]
         lo_steer, hi_steer = self.model.steer_range
-        if self.model.options.brakes == "physical":
+        if self.engine and "pedal" in self.control_names:  # one signed pedal
+            u_lo, u_hi = [lo_steer, -1.0], [hi_steer, 1.0]
+        elif self.engine:  # throttle in [0, 1], brake demand >= 0
+            u_lo, u_hi = [lo_steer, 0.0, 0.0], [hi_steer, 1.0, np.inf]
+        elif self.model.options.brakes == "physical":
             # motor torques: the envelope on both sides (path constraints); brake demand >= 0
             u_lo, u_hi = [lo_steer] + [-np.inf] * 4 + [0.0], [hi_steer] + [np.inf] * 5
         else:  # ideal brakes: wheel torques down to -brake_torque_max, no brake demand
@@ -929,7 +1016,10 @@ class LapTimeProblem:
         return np.concatenate(parts_lo + [plo]), np.concatenate(parts_hi + [phi])
 
     def _half_width(self) -> float:
-        """Half the car's width [m]: half the wider track plus half a tire (0.15 m)."""
+        """Half the car's width [m]: ``half_width`` when given, else half the wider track plus
+        half a tire (0.15 m)."""
+        if self._half_width_given is not None:
+            return float(self._half_width_given)
         g = self.vehicle.geometry
         return 0.5 * max(g.track_front, g.track_rear) + 0.15
 
@@ -975,16 +1065,25 @@ class LapTimeProblem:
 
         ideal = self.model.options.brakes == "ideal"
 
-        def control_at(k, a):
+        def control_at(k, a, v):
             steer = self.model.steering_ratio * self.vehicle.geometry.wheelbase * k
             lo, hi = self.model.steer_range
             torque = mass * a * radius  # all four wheels
             drive, brake = (torque, 0.0) if (torque >= 0 or ideal) else (0.0, -torque)
             steer = np.clip(steer, 0.9 * lo, 0.9 * hi)
+            if self.engine:  # the share of the engine's envelope at this speed
+                pt = self.vehicle.powertrain
+                limit = min(pt.max_torque, 1000.0 * design.get("engine_power_kw", pt.power_kw)
+                            * radius / max(v, 0.5))
+                throttle = min(drive / limit, 1.0)
+                if "pedal" in self.control_names:
+                    full = self.model.full_brake_demand()
+                    return np.array([steer, throttle - min(brake / full, 1.0)]) / self._us
+                return np.array([steer, throttle, brake]) / self._us
             return np.array([steer] + [drive / 4] * 4 + [brake]) / self._us
 
         X = np.column_stack([state_at(speed[k], kap[k]) for k in range(n_nodes)])
-        U = np.column_stack([control_at(kap[k], ax[k]) for k in range(n_nodes)])
+        U = np.column_stack([control_at(kap[k], ax[k], speed[k]) for k in range(n_nodes)])
         A = self._guess_accelerations(X, qss.time)
         return self._pack(layout, X, U, p, A=A), qss
 
@@ -1057,7 +1156,7 @@ class LapTimeProblem:
             U = np.array(
                 [
                     interp(n, at) / self._us[i] if n in traj else np.zeros(len(at))
-                    for i, n in enumerate(CONTROL_NAMES)
+                    for i, n in enumerate(self.control_names)
                 ]
             )
             return X, U
@@ -1245,7 +1344,8 @@ class LapTimeProblem:
             # against finite differences); for a freed variable the gradient is minus its
             # bound multiplier (0 when interior)
             lam_x = np.asarray(sol["lam_x"]).ravel()
-            if self.options["control_rate_weight"] > 0 and len(lam_p) > len(free):
+            smoothed = self.options["control_rate_weight"] > 0 or bool(self.arc_length_weights)
+            if smoothed and len(lam_p) > len(free):
                 # the smoothing term is part of the objective: the lap's own gradient
                 lap_grad = self._lap_gradient(
                     solver, layout, w, np.asarray(sol["lam_g"]).ravel(), lam_x, p, lbx, ubx
@@ -1290,7 +1390,7 @@ class LapTimeProblem:
         raw = result.raw.get("x") if result.raw else None
         solver_layout = self._solver_for(result.free)[1]
         if raw is None or not solver_layout["hs"] or result.n_nodes != solver_layout["n_nodes"]:
-            return traj[["s", *CONTROL_NAMES]].copy()
+            return traj[["s", *self.control_names]].copy()
         nx, nu, na = solver_layout["nx"], solver_layout["nu"], solver_layout["na"]
         n, N = solver_layout["n_nodes"], solver_layout["N"]
         U = raw[nx * n : (nx + nu) * n].reshape(nu, n, order="F") * self._us[:, None]
@@ -1303,7 +1403,7 @@ class LapTimeProblem:
         if not self.track.closed:
             seq = np.column_stack([seq, U[:, N]])
             s = np.append(s, self.s[N])
-        return pd.DataFrame(np.column_stack([s, seq.T]), columns=["s", *CONTROL_NAMES])
+        return pd.DataFrame(np.column_stack([s, seq.T]), columns=["s", *self.control_names])
 
     def steering_smoothness(self, result: LapTimeResult) -> dict:
         """Total variation [rad] of the steering input as applied (:meth:`controls_applied`)
@@ -1339,8 +1439,16 @@ class LapTimeProblem:
         X = w[: nx * n_nodes].reshape(nx, n_nodes, order="F")
         U = w[nx * n_nodes : (nx + nu) * n_nodes].reshape(nu, n_nodes, order="F")
         out = np.asarray(self.node_signals.map(n_nodes)(X, U, p))
-        names = list(OCP_STATES) + list(CONTROL_NAMES) + list(SIGNAL_NAMES)
+        names = list(OCP_STATES) + list(self.control_names) + list(SIGNAL_NAMES)
         df = pd.DataFrame(out.T, columns=names)
+        if "pedal" in self.control_names:  # the single pedal's throttle and brake demand
+            eps = self.model.options.pedal_smoothing
+            pedal = df["pedal"].to_numpy()
+            root = np.sqrt(pedal * pedal + eps * eps)
+            df["throttle"] = 0.5 * (pedal + root)
+            balance = self.model.brake_balance(p)
+            full = self.model.full_brake_demand(float(balance))
+            df["brake"] = full * 0.5 * (root - pedal)
         s = self.s[:n_nodes]
         df.insert(0, "s", s)
         na = layout["na"]

@@ -11,6 +11,10 @@ A point-mass speed profile from the vehicle's g-g-speed envelope:
   braking = the tire peak - drag; combined with the lateral use by a friction ellipse;
 * top speed from the motors' N_max = n_b beta (eq. 9).
 
+An engine car (:class:`~fullmodel.vehicle.EnginePowertrain`) drives one axle: traction is the
+smaller of that axle's tire peak, the engine's low-speed torque through the wheel radius and
+P_max / v, and the top speed is where P_max meets the drag (no gearbox limit).
+
 The speed profile is the minimum of the cornering limit sqrt(a_y,max / |kappa|) and a forward
 (acceleration) and a backward (braking) integration, wrapped around for closed tracks.
 Vectorised over a speed grid; a lap takes a few milliseconds.
@@ -21,11 +25,12 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from fullmodel.powertrain import RPM_TO_RAD_S, motor_peak_torque, powertrain_mass
-from fullmodel.tire import MagicFormula
+from fullmodel.tire import TireModel, load_tire
 from fullmodel.track import Track
 from fullmodel.vehicle import Vehicle
 
@@ -63,7 +68,7 @@ class QSSResult:
     envelope: Envelope
 
 
-def _peak_table(tire: MagicFormula, loads: np.ndarray):
+def _peak_table(tire: TireModel, loads: np.ndarray):
     slips = np.linspace(0.0, 0.5, 501)
     fz = np.repeat(loads, len(slips))
     sl = np.tile(slips, len(loads))
@@ -75,13 +80,13 @@ def _peak_table(tire: MagicFormula, loads: np.ndarray):
 
 
 @functools.lru_cache(maxsize=16)
-def _tire_peaks(front: str, rear: str):
-    """Peak-force tables of the two tires on a load grid. They depend on the tire files only,
-    not on any design variable, so an outer loop over designs pays for them once (they were
-    90% of a QSS lap's 0.6 s)."""
-    tires = (MagicFormula.from_tir(front), MagicFormula.from_tir(rear))
+def _tire_peaks(front, rear):
+    """Peak-force tables of the two tires (``.tir`` paths or simple-Pacejka parameters) on a
+    load grid. They depend on the tires only, not on any design variable, so an outer loop
+    over designs pays for them once (they were 90% of a QSS lap's 0.6 s)."""
+    tires = (load_tire(front), load_tire(rear))
     loads = np.linspace(20.0, 4.0 * max(t.fnomin for t in tires), 200)
-    radius = [t.parameters.unloaded_radius for t in tires]
+    radius = [t.unloaded_radius for t in tires]
     return loads, [_peak_table(t, loads) for t in tires], radius
 
 
@@ -89,12 +94,14 @@ def envelope(vehicle: Vehicle, *, n_speed: int = 121) -> Envelope:
     """The g-g-speed envelope of ``vehicle`` on ``n_speed`` speeds up to the top speed."""
     g = vehicle.gravity
     geo = vehicle.geometry
-    m_pt = powertrain_mass(vehicle)
+    engine = vehicle.powertrain_kind == "engine"
+    m_pt = 0.0 if engine else powertrain_mass(vehicle)
+    in_wheel = not engine and vehicle.powertrain.mounting == "in-wheel"
     L = geo.wheelbase
     # static axle loads (sprung CoG at lf; unsprung masses at their axles)
-    sprung = vehicle.mass.body_mass + (m_pt if vehicle.powertrain.mounting == "on-board" else 0.0)
+    sprung = vehicle.mass.body_mass + (0.0 if in_wheel else m_pt)
     unsprung = np.array(vehicle.mass.unsprung_mass)
-    if vehicle.powertrain.mounting == "in-wheel":
+    if in_wheel:
         unsprung = unsprung + m_pt / 4
     front_static = sprung * g * geo.cog_to_rear_axle / L + (unsprung[0] + unsprung[1]) * g
     rear_static = sprung * g * geo.cog_to_front_axle / L + (unsprung[2] + unsprung[3]) * g
@@ -113,18 +120,24 @@ def envelope(vehicle: Vehicle, *, n_speed: int = 121) -> Envelope:
     )
     share_f = k_f / (k_f + k_r)
 
-    loads, peaks, unloaded = _tire_peaks(str(vehicle.tires.front), str(vehicle.tires.rear))
+    specs = [
+        str(t) if isinstance(t, Path) else t for t in (vehicle.tires.front, vehicle.tires.rear)
+    ]
+    loads, peaks, unloaded = _tire_peaks(*specs)
 
     def peak(axle, fz, which):
         return np.interp(fz, loads, peaks[axle][which])
 
     pt = vehicle.powertrain
     radius = [r * 0.97 for r in unloaded]
-    n_max = [pt.front.base_speed_rpm * pt.front.cpsr, pt.rear.base_speed_rpm * pt.rear.cpsr]
-    v_top = min(
-        n_max[0] * RPM_TO_RAD_S / pt.front.gear_ratio * radius[0],
-        n_max[1] * RPM_TO_RAD_S / pt.rear.gear_ratio * radius[1],
-    )
+    if engine:  # where the power meets the drag
+        v_top = (1000.0 * pt.power_kw / (qa * aero.drag_coefficient)) ** (1.0 / 3.0)
+    else:
+        n_max = [pt.front.base_speed_rpm * pt.front.cpsr, pt.rear.base_speed_rpm * pt.rear.cpsr]
+        v_top = min(
+            n_max[0] * RPM_TO_RAD_S / pt.front.gear_ratio * radius[0],
+            n_max[1] * RPM_TO_RAD_S / pt.rear.gear_ratio * radius[1],
+        )
     v = np.linspace(0.5, v_top, n_speed)
     down_f = qa * aero.lift_coefficient_front * v**2
     down_r = qa * aero.lift_coefficient_rear * v**2
@@ -146,18 +159,28 @@ def envelope(vehicle: Vehicle, *, n_speed: int = 121) -> Envelope:
         ay = 0.5 * ay + 0.5 * fy / m
 
     # longitudinal: traction (rear load grows with a_x) and braking (front grows)
-    def tire_long(ax_sign):
+    def tire_long(ax_sign, axles=(0, 1)):
         ax = np.full_like(v, g)
         for _ in range(30):
             dfz = m * ax * h / L * ax_sign / 2  # per wheel: the axle transfer m a_x h / L, halved
-            fx = 2 * peak(0, np.maximum(fz_f - dfz, 1.0), 1) + 2 * peak(
+            fx = 2 * peak(0, np.maximum(fz_f - dfz, 1.0), 1) * (0 in axles) + 2 * peak(
                 1, np.maximum(fz_r + dfz, 1.0), 1
-            )
+            ) * (1 in axles)
             ax = 0.5 * ax + 0.5 * fx / m
         return ax
 
-    tire_acc = tire_long(+1.0)
     tire_brk = tire_long(-1.0)
+    if engine:
+        driven = 0 if pt.driven_axle == "front" else 1
+        tire_acc = tire_long(+1.0, (driven,))
+        torque = pt.max_torque / radius[driven]
+        power_limit = 1000.0 * pt.power_kw / v
+        traction = np.minimum.reduce([tire_acc * m, np.full_like(v, torque), power_limit]) - drag
+        return Envelope(
+            speed=v, lateral=ay, traction=traction / m, braking=(tire_brk * m + drag) / m,
+            top_speed=v_top,
+        )
+    tire_acc = tire_long(+1.0)
     motor = 0.0
     for axle_pt, power, r in (
         (pt.front, pt.power_front_kw, radius[0]),

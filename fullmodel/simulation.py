@@ -79,7 +79,7 @@ def _static_solver(model: VehicleModel) -> ca.Function:
     parts[_IX["vx"]] = par[0]
     for k, i in enumerate(_STATIC_UNKNOWNS):
         parts[i] = y[k]
-    xdot = model.f(ca.vertcat(*parts), ca.DM.zeros(len(CONTROL_NAMES)), par[1:])
+    xdot = model.f(ca.vertcat(*parts), ca.DM.zeros(len(model.control_names)), par[1:])
     residual = ca.vertcat(*[xdot[i] for i in _STATIC_EQUATIONS])
     return ca.rootfinder(
         "static", "newton", ca.Function("r", [y, par], [residual]), {"abstol": 1e-10}
@@ -109,7 +109,7 @@ def static_equilibrium(
     vert = _STATIC_UNKNOWNS
     state = x0.copy()
     state[vert] = sol
-    sig = np.asarray(model.signals(state, np.zeros(len(CONTROL_NAMES)), p)).ravel()
+    sig = np.asarray(model.signals(state, np.zeros(len(model.control_names)), p)).ravel()
     fz = np.array([model.signal(sig, f"fz_{c}") for c in CORNERS])
     total_weight = float(model.signal(sig, "total_mass")) * model.vehicle.gravity
     downforce = float(model.signal(sig, "downforce_front") + model.signal(sig, "downforce_rear"))
@@ -156,9 +156,25 @@ def _keyed(factory):
 
 
 def _speed_hold(model: VehicleModel, x, target: float, gain: float = 400.0):
-    """Motor torques of a proportional speed loop (equal at the four wheels) and no brake."""
+    """Motor torques of a proportional speed loop (equal at the four wheels) and no brake.
+    (An engine car takes them as one axle torque: :func:`_engine_form`.)"""
     err = target - x[_IX["vx"]]
     return [gain * err] * 4 + [0.0]
+
+
+def _engine_form(model: VehicleModel, x, p, controls: list) -> list:
+    """The electric-form controls of a manoeuvre [steer, four wheel torques, brake] as an
+    engine car's [steer, throttle, brake]: the four torques' sum is asked of the engine
+    (throttle = sum / envelope at the current speed, at most 1) when positive and of the
+    friction brakes when negative."""
+    sig = model.signals(x, ca.DM.zeros(len(model.control_names)), p)
+    limit = sig[SIGNAL_NAMES.index("engine_torque_limit")]
+    total = sum(controls[1:5])
+    throttle = ca.fmin(ca.fmax(total, 0.0) / limit, 1.0)
+    brake = controls[5] + ca.fmax(-total, 0.0)
+    if len(model.control_names) == 2:  # one signed pedal
+        return [controls[0], throttle - ca.fmin(brake / model.full_brake_demand(), 1.0)]
+    return [controls[0], throttle, brake]
 
 
 def _smooth_step(t, t0: float, rise: float):
@@ -218,8 +234,14 @@ def acceleration(
     driver or a controller would: past the tire's peak slip torque only spins the wheel)."""
 
     def controls(t, x, model, p):
-        sig = model.signals(x, ca.DM.zeros(len(CONTROL_NAMES)), p)
+        sig = model.signals(x, ca.DM.zeros(len(model.control_names)), p)
         ramp = _smooth_step(t, 0.0, rise) if rise > 0 else 1.0
+        if model.control_names != CONTROL_NAMES:  # an engine: full throttle, the same control
+            front = model.vehicle.powertrain.driven_axle == "front"
+            driven = ("fr", "fl") if front else ("rr", "rl")
+            slip = sum(sig[SIGNAL_NAMES.index(f"slip_ratio_{c}")] for c in driven) / 2
+            throttle = ramp * 0.5 * (1 - ca.tanh((slip - slip_target) / 0.01))
+            return [0.0, throttle] + [0.0] * (len(model.control_names) - 2)
         torques = []
         for i, c in enumerate(CORNERS):
             limit = sig[SIGNAL_NAMES.index(f"motor_torque_limit_{c}")]
@@ -253,8 +275,10 @@ def braking(
         if model.options.brakes == "ideal":
             return [0.0] + [-share * brake_torque * ramp for share in shares] + [0.0]
         torques = [0.0] * 4
+        if regen > 0 and model.control_names != CONTROL_NAMES:
+            raise VehicleError("braking: regen > 0 needs electric motors; this car has an engine")
         if regen > 0:
-            sig = model.signals(x, ca.DM.zeros(len(CONTROL_NAMES)), p)
+            sig = model.signals(x, ca.DM.zeros(len(model.control_names)), p)
             want = []
             for i, c in enumerate(CORNERS):
                 limit = sig[SIGNAL_NAMES.index(f"motor_torque_limit_{c}")]
@@ -343,10 +367,13 @@ def _as_model(vehicle_or_model) -> VehicleModel:
     )
 
 
-def _regen_power(x, u, sig):
+def _regen_power(model, x, u, sig):
     """Power the motors send back to the battery [W] (>= 0): the negative part of each motor's
-    power T_i (omega_i - Omega . e_a) (the same relative spin as the model's power_motor)."""
+    power T_i (omega_i - Omega . e_a) (the same relative spin as the model's power_motor); 0
+    for an engine."""
     total = 0.0
+    if model.control_names != CONTROL_NAMES:
+        return ca.SX(0.0)
     for i, c in enumerate(CORNERS):
         delta = sig[SIGNAL_NAMES.index(f"steer_angle_{c}")]
         rel = (
@@ -364,7 +391,10 @@ def _build_integrator(model, maneuver, grid, *, rtol, atol, energy):
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", N_X)
     p = ca.SX.sym("p", len(model.design_variables))
-    u = ca.vertcat(*maneuver.controls(t, x, model, p))
+    controls = maneuver.controls(t, x, model, p)
+    if len(controls) != len(model.control_names):
+        controls = _engine_form(model, x, p, controls)
+    u = ca.vertcat(*controls)
     if maneuver.road is None:
         xdot = model.f(x, u, p)
         sig = model.signals(x, u, p)
@@ -375,7 +405,7 @@ def _build_integrator(model, maneuver, grid, *, rtol, atol, energy):
     ode = {"x": ca.vertcat(x, t), "p": p, "ode": ca.vertcat(xdot, 1)}
     if energy:
         works = [sig[SIGNAL_NAMES.index(n)] for n in _WORK_SIGNALS]
-        ode["quad"] = ca.vertcat(*works, _regen_power(x, u, sig))
+        ode["quad"] = ca.vertcat(*works, _regen_power(model, x, u, sig))
     options = {"reltol": rtol, "abstol": atol, "max_num_steps": 200000}
     integ = ca.integrator("sim", "cvodes", ode, 0.0, grid, options)
     return integ, ca.Function("out", [x, t, p], [u, sig])
@@ -447,7 +477,7 @@ def simulate(
     U, S = np.asarray(U).T, np.asarray(S).T
     data = {"t": grid[: X.shape[0]]}
     data.update({n: X[:, i] for i, n in enumerate(STATE_NAMES)})
-    data.update({n: U[:, i] for i, n in enumerate(CONTROL_NAMES)})
+    data.update({n: U[:, i] for i, n in enumerate(model.control_names)})
     data.update({n: S[:, i] for i, n in enumerate(SIGNAL_NAMES)})
     if energy:
         Qd = np.asarray(res["qf"]).T
