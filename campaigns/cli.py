@@ -106,7 +106,27 @@ def _simulate(args) -> int:
 def _model_options(args):
     from fullmodel.model import ModelOptions
 
-    return ModelOptions(reaction_torque=args.reaction_torque, brakes=args.brakes)
+    return ModelOptions(
+        reaction_torque=args.reaction_torque, brakes=args.brakes, pedal=args.pedal
+    )
+
+
+def _arc_length_weights(text):
+    """``steer=50,pedal=0.016`` -> {"steer": 50.0, "pedal": 0.016} (None when not given)."""
+    if not text:
+        return None
+    out = {}
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise SystemExit(
+                f"--arc-length-weights: {part!r} is not NAME=NUMBER (e.g. steer=50,pedal=0.016)"
+            ) from None
+        if not sep:
+            raise SystemExit(f"--arc-length-weights: {part!r} is not NAME=NUMBER")
+    return out
 
 
 def _add_model_arguments(parser) -> None:
@@ -118,6 +138,10 @@ def _add_model_arguments(parser) -> None:
     parser.add_argument(
         "--brakes", default="physical", choices=["physical", "ideal"],
         help="friction brakes with a balance and regeneration (default) or ideal wheel brakes",
+    )
+    parser.add_argument(
+        "--pedal", default="single", choices=["single", "separate"],
+        help="engine cars: one signed pedal (default) or separate throttle and brake",
     )
 
 
@@ -146,7 +170,10 @@ def _solve(args) -> int:
     from campaigns.figures import solution_pngs
     from fullmodel import LapTimeProblem, apply_design, load_vehicle
 
-    vehicle = load_vehicle(args.vehicle)
+    xml = Path(args.vehicle).suffix.lower() == ".xml"
+    vehicle = load_vehicle(args.vehicle, suspension=args.suspension) if xml else load_vehicle(
+        args.vehicle
+    )
     design = _parse_sets(args.set)
     free = [f for f in (args.free or "").split(",") if f]
     numeric = {k: v for k, v in design.items() if not isinstance(v, str)}
@@ -167,6 +194,9 @@ def _solve(args) -> int:
         print_level=5 if args.verbose else 0,
         model_options=_model_options(args),
         threads=args.threads,
+        half_width=args.half_width,
+        arc_length_weights=_arc_length_weights(args.arc_length_weights),
+        control_rate_weight=args.control_rate_weight,
     )
     print(f"built in {problem.build_time_s:.1f} s; solving ...", flush=True)
     if free:
@@ -411,7 +441,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     vshow = vehicle.add_parser("show", help="parameters of a preset with their sources")
     vshow.add_argument("preset", nargs="?", default="yu2018-f3-electric",
-                       help="preset name or vehicle TOML file")
+                       help="preset name, vehicle TOML file or fastest-lap vehicle .xml")
     vshow.set_defaults(func=_vehicle_show)
 
     design = sub.add_parser("design", help="the design-variable catalogue").add_subparsers(
@@ -429,9 +459,10 @@ def _parser() -> argparse.ArgumentParser:
 
     solve = sub.add_parser("solve", help="one full minimum-lap-time solve")
     solve.add_argument("--track", default="nuerburgring",
-                       help="built-in track or CSV file (default: nuerburgring, the paper's)")
+                       help="built-in track, CSV file or fastest-lap circuit .xml "
+                       "(default: nuerburgring, the paper's)")
     solve.add_argument("--vehicle", default="yu2018-f3-electric",
-                       help="preset name or vehicle TOML file")
+                       help="preset name, vehicle TOML file or fastest-lap vehicle .xml")
     solve.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
     solve.add_argument("--spacing", type=float, default=20.0, help="mesh spacing [m]")
     solve.add_argument(
@@ -448,6 +479,20 @@ def _parser() -> argparse.ArgumentParser:
         help="threads for the node kernels of this one solve (campaign workers use one each)",
     )
     solve.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
+    solve.add_argument(
+        "--suspension", default="rigid", choices=["rigid", "f1"],
+        help="fastest-lap .xml vehicles: the 14-DOF suspension added to the 3-DOF file "
+        "(rigid: behaves as its quasi-static load transfer; f1: realistic)",
+    )
+    solve.add_argument("--half-width", type=float, help="car half width for the track limits [m]")
+    solve.add_argument(
+        "--control-rate-weight", type=float, default=5e-3,
+        help="weight of chicane's control-rate smoothing (default 5e-3; 0 turns it off)",
+    )
+    solve.add_argument(
+        "--arc-length-weights", metavar="NAME=W,...",
+        help="fastest-lap's control regularisation, e.g. steer=50,pedal=0.016 (its F1 lap)",
+    )
     _add_model_arguments(solve)
     solve.set_defaults(func=_solve)
 
@@ -457,7 +502,8 @@ def _parser() -> argparse.ArgumentParser:
         choices=["step_steer", "swept_sine", "acceleration", "braking", "constant_radius", "bump"],
         help="open-loop manoeuvre",
     )
-    sim.add_argument("--vehicle", default="yu2018-f3-electric", help="preset name or TOML file")
+    sim.add_argument("--vehicle", default="yu2018-f3-electric",
+                     help="preset name, vehicle TOML file or fastest-lap vehicle .xml")
     sim.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")
     sim.add_argument("--dt", type=float, default=0.01, help="output step [s]")
     sim.add_argument("--out", default=str(OUTPUT_ROOT / "simulate"),

@@ -109,6 +109,24 @@ class DesignRange:
         return bool(self.choices)
 
 
+def _check_powertrain(path, ref: str, where: str, names) -> None:
+    """Every named design variable means something for the spec's vehicle (an engine car has
+    no motor variables, an electric car no engine power): the vehicle is read once here."""
+    from fullmodel.errors import ChicaneError
+    from fullmodel.vehicle import CATALOGUE, load_vehicle
+
+    try:
+        vehicle = load_vehicle(ref)
+    except ChicaneError as exc:
+        raise _err(path, where, str(exc)) from None
+    for section, name in names:
+        if name in CATALOGUE:
+            try:
+                CATALOGUE[name].check_applies(vehicle)
+            except ChicaneError as exc:
+                raise _err(path, f"{section}.{name}", str(exc)) from None
+
+
 @dataclass(frozen=True)
 class CampaignSpec:
     name: str
@@ -320,6 +338,8 @@ def load_spec(path, base=None) -> CampaignSpec:
     if not isinstance(design_tbl, dict):
         raise _err(path, "design", f"expected a table [design], got {design_tbl!r}")
     design = tuple(_design_range(path, n, s) for n, s in design_tbl.items())
+    _check_powertrain(path, vfile or preset, "vehicle.file" if vfile else "vehicle.preset",
+                      [("design", d.name) for d in design] + [("vehicle.fixed", k) for k in fixed])
     grid = data.get("grid", {})
     if sampler == "grid":
         if not grid:

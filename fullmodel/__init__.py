@@ -36,6 +36,8 @@ _EXPORTS = {
     "qss_lap": "fullmodel.qss",
     "Track": "fullmodel.track",
     "load_track": "fullmodel.track",
+    "fastest_lap": "fullmodel.fastest_lap",
+    "ModelOptions": "fullmodel.model",
 }
 
 __all__ = list(_EXPORTS)

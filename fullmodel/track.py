@@ -2,7 +2,8 @@
 
 Sources: CSV files in the TUMFTM racetrack-database format (``# x_m,y_m,w_tr_right_m,
 w_tr_left_m``, closed circuits stored without repeating the first point) or plain ``x,y`` or
-``x,y,width`` CSV; and the built-in tracks of :data:`BUILTIN_TRACKS`. Four real circuits from
+``x,y,width`` CSV; fastest-lap's circuit XML files (:mod:`fullmodel.fastest_lap`); and the
+built-in tracks of :data:`BUILTIN_TRACKS`. Four real circuits from
 TUMFTM/racetrack-database (LGPL-3.0; map data (c) OpenStreetMap contributors; the files ship
 unchanged in ``fullmodel/data/tracks`` with their licence note):
 
@@ -68,6 +69,9 @@ class Track:
     length: float
     source: str = ""
     _spline: tuple = field(default=None, repr=False, compare=False)
+    # (nodes, values): a curvature given at the nodes (a fastest-lap track, whose own solver
+    # interpolates it linearly), used instead of the spline's; nodes include the closing one
+    _curvature_nodes: tuple = field(default=None, repr=False, compare=False)
 
     def _wrap(self, s):
         s = np.asarray(s, dtype=float)
@@ -79,7 +83,11 @@ class Track:
         return interpolate.splev(u, tck, der=der)
 
     def curvature_at(self, s) -> np.ndarray:
-        """Curvature [1/m] at arc length ``s`` (eq. 50 on the smoothing spline)."""
+        """Curvature [1/m] at arc length ``s`` (eq. 50 on the smoothing spline, or linear
+        between the nodes of a track given with its curvature)."""
+        if self._curvature_nodes is not None:
+            nodes, values = self._curvature_nodes
+            return np.interp(self._wrap(s), nodes, values)
         tck, u_of_s = self._spline
         u = u_of_s(self._wrap(s))
         dx, dy = interpolate.splev(u, tck, der=1)
@@ -522,7 +530,9 @@ def load_track(
     smoothing: float = 0.3,
     spacing: float = 2.0,
 ) -> Track:
-    """A built-in track by name (``skidpad:30``, ``straight:800`` take a size) or a CSV file."""
+    """A built-in track by name (``skidpad:30``, ``straight:800`` take a size), a CSV file, or
+    a fastest-lap circuit XML file (:func:`fullmodel.fastest_lap.read_track`; its own points
+    and curvature, so ``smoothing`` and ``spacing`` do not apply)."""
     text = str(name_or_path)
     base, _, arg = text.partition(":")
     if base in BUILTIN_TRACKS and not Path(text).exists():
@@ -534,6 +544,10 @@ def load_track(
                 raise TrackError(f"track {text!r}: {arg!r} is not a number") from None
         return _builtin(base, value, spacing, smoothing)
     path = Path(text)
+    if path.suffix.lower() == ".xml":
+        from fullmodel.fastest_lap import read_track
+
+        return read_track(path)
     if path.suffix.lower() in (".csv", ".txt") or path.exists():
         return _load_csv(path, closed=closed, smoothing=smoothing, spacing=spacing)
     raise UnknownNameError(

@@ -187,8 +187,19 @@ def kinematics_from_gains(
     )
 
 
-def load_vehicle(name_or_path: str | Path = "yu2018-f3-electric") -> Vehicle:
-    """Load a vehicle preset by name (see :func:`preset_names`) or from a TOML file path."""
+def load_vehicle(name_or_path: str | Path = "yu2018-f3-electric", **options) -> Vehicle:
+    """Load a vehicle preset by name (see :func:`preset_names`), from a TOML file path, or
+    from a fastest-lap vehicle XML file (``options`` go to
+    :func:`fullmodel.fastest_lap.read_vehicle`: ``suspension``, ``drag_moment``)."""
+    if Path(str(name_or_path)).suffix.lower() == ".xml":
+        from fullmodel.fastest_lap import read_vehicle
+
+        return read_vehicle(name_or_path, **options)
+    if options:
+        raise VehicleError(
+            f"load_vehicle options {', '.join(sorted(options))} apply to fastest-lap .xml files "
+            f"only, not to {str(name_or_path)!r}"
+        )
     path = _resolve(name_or_path)
     try:
         data = tomllib.loads(path.read_text())
