@@ -219,3 +219,22 @@ def test_a_preset_campaign_is_created_outside_the_package(tmp_path, monkeypatch,
     assert sorted(p.name for p in PRESET_DIR.iterdir()) == before
     made = [p for p in (tmp_path / "chicane-output").iterdir() if p.is_dir()]
     assert len(made) == 1 and f"campaign folder: {made[0]}" in out
+
+
+PEERS = Path(__file__).resolve().parents[2] / "shared" / "peers" / "fastest-lap"
+
+
+@pytest.mark.skipif(not (PEERS / "catalunya.xml").is_file(), reason=f"{PEERS} is absent")
+def test_fastest_lap_files_on_the_command_line(tmp_path, capsys):
+    """The peer's track and car files work where a track or vehicle is asked for; a broken one
+    is a one-line error with exit 2."""
+    assert main(["track", "show", str(PEERS / "catalunya.xml"), "--out", str(tmp_path)]) == 0
+    assert "4634.2 m, 500 nodes" in capsys.readouterr().out
+    car = str(PEERS / "limebeer-2014-f1.xml")
+    assert main(["simulate", "step_steer", "--vehicle", car, "--out", str(tmp_path),
+                 "--dt", "0.05"]) == 0
+    bad = tmp_path / "car.xml"
+    bad.write_text((PEERS / "limebeer-2014-f1.xml").read_text().replace("<cd> 0.9 </cd>", ""))
+    assert main(["simulate", "step_steer", "--vehicle", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "<chassis/aerodynamics/cd> is missing" in err and len(err.splitlines()) == 1

@@ -83,15 +83,23 @@ def test_catalogue_covers_eq70_tables_and_mounting(car):
     assert len(PAPER_EQ70) == 14
     for name in ("unsprung_mass_front", "unsprung_mass_rear", "wheel_inertia", "mounting"):
         assert name in CATALOGUE
-    # the catalogue's defaults are the preset's values
+    # the catalogue's defaults are the preset's values, for the variables of its powertrain
+    # (the engine's are fastest-lap's limebeer-2014-f1: 735.499 kW)
     values = design_values(car)
     for name, var in CATALOGUE.items():
-        assert values[name] == var.default, name
+        if var.applies_to(car):
+            assert values[name] == var.default, name
+        else:
+            assert var.powertrains == ("engine",) and name not in values, name
         if not var.categorical:
             assert var.low < var.high and var.scale in ("linear", "log")
             assert var.low <= var.default <= var.high, name
             if var.scale == "log":
                 assert var.low > 0
+
+
+def test_engine_variables_default_to_the_fastest_lap_car():
+    assert CATALOGUE["engine_power_kw"].default == 735.499
 
 
 def test_apply_design_changes_only_what_it_names(car):

@@ -9,19 +9,49 @@ the load transfer a reader can check by hand, m a h / L and m a h / track.
 
 from __future__ import annotations
 
+from dataclasses import replace
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
 
 import fullmodel as fm
-from fullmodel.model import CONTROL_NAMES, SIGNAL_NAMES, STATE_NAMES
+from fullmodel.model import SIGNAL_NAMES, STATE_NAMES
+from fullmodel.vehicle import EnginePowertrain
 
 CORNERS = ("fr", "fl", "rr", "rl")
+PEER_CAR = Path(__file__).resolve().parents[2] / "shared" / "peers" / "fastest-lap" / (
+    "limebeer-2014-f1.xml"
+)
 
 
-@pytest.fixture(scope="module")
-def car():
-    return fm.load_vehicle()
+def engine_car():
+    """The paper's car with a 300 kW engine on the rear axle through a viscous differential
+    (fastest-lap's stiffness) in place of its four motors."""
+    return replace(
+        fm.load_vehicle(),
+        powertrain=EnginePowertrain(
+            power_kw=300.0, max_torque=2500.0, driven_axle="rear", differential_stiffness=10.47
+        ),
+    )
+
+
+def _car(kind):
+    if kind == "electric":
+        return fm.load_vehicle()
+    if kind == "engine":
+        return engine_car()
+    if not PEER_CAR.is_file():
+        pytest.skip(f"{PEER_CAR} is absent (../shared holds the peer files)")
+    return fm.load_vehicle(PEER_CAR)
+
+
+# the paper's electric car, an engine car with the Magic Formula tires, and fastest-lap's F1
+# car (simple Pacejka tires, drag along the airflow) with the rigid suspension
+@pytest.fixture(scope="module", params=["electric", "engine", "fastest-lap-f1"])
+def car(request):
+    return _car(request.param)
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +81,7 @@ def moment_balance(model, row):
     yaw frame, at one row of a simulation."""
     car = model.vehicle
     x = np.array([row[n] for n in STATE_NAMES])
-    u = np.array([row[n] for n in CONTROL_NAMES])
+    u = np.array([row[n] for n in model.control_names])
     p = model.p0
     xd = np.asarray(model.f(x, u, p)).ravel()
     qdd = np.concatenate([[xd[0] - x[5] * x[1], xd[1] + x[5] * x[0]], xd[2:14]])
@@ -85,7 +115,7 @@ def moment_balance(model, row):
         rate += props["spin_inertia"][i] * qdd[10 + i] * np.array([-sd, cd, 0.0])
     h = car.geometry.cog_height
     for offset, force in (
-        ((0.0, 0.0, car.aero.drag_height - h), (-S("drag"), 0.0, 0.0)),
+        ((0.0, 0.0, car.aero.drag_height - h), (-S("drag"), -S("aero_side_force"), 0.0)),
         ((props["x_w"][0], 0.0, 0.0), (0.0, 0.0, -S("downforce_front"))),
         ((props["x_w"][2], 0.0, 0.0), (0.0, 0.0, -S("downforce_rear"))),
     ):
@@ -116,10 +146,11 @@ def test_moments_about_the_cog_balance_the_angular_momentum(model, steady, case)
     np.testing.assert_array_less(np.abs(external - rate)[:2], 0.01 * scale)
 
 
-def test_the_printed_eq35_breaks_the_pitch_balance(car):
+def test_the_printed_eq35_breaks_the_pitch_balance():
     """The same balance fails for the paper's printed eq. (35) (tire moment about the wheel
     centre counted twice): the pitch residual is of the order of m a h itself (measured 94% in
     braking at 40 m/s)."""
+    car = fm.load_vehicle()
     printed = fm.VehicleModel(car, options=fm.model.ModelOptions(reaction_torque="paper-eq35"))
     external, rate, acc = moment_balance(
         printed, fm.simulate(printed, "braking", speed=40.0).iloc[100]
@@ -156,12 +187,13 @@ def test_lateral_load_transfer_is_the_moment_balance(model, steady):
     assert change == pytest.approx(m * acc[1] * car.geometry.cog_height / track, rel=0.02)
 
 
-def test_energy_balance_with_friction_brakes_and_regeneration(model):
+def test_energy_balance_with_friction_brakes_and_regeneration():
     """Braking from 40 m/s with the friction brakes and the motors regenerating: the change of
     kinetic plus potential energy equals the work of motors, brakes, tires, aerodynamics and
     dampers to 1e-6 of the energy flows (CVODES at 1e-8: measured 6e-9); the friction brakes
     only dissipate; the energy regenerated is at most the braking work and at most the
     kinetic energy the car lost, and never more than the battery's charge power allows."""
+    model = fm.VehicleModel(fm.load_vehicle())
     df = fm.simulate(
         model, "braking", speed=40.0, regen=1.0, duration=2.0, energy=True, rtol=1e-8, atol=1e-8
     )
@@ -178,3 +210,28 @@ def test_energy_balance_with_friction_brakes_and_regeneration(model):
     assert regen < df.kinetic_energy.iloc[0] - df.kinetic_energy.iloc[-1]
     assert regen <= 1000 * model.vehicle.powertrain.charge_power_kw * df.t.iloc[-1] * (1 + 1e-9)
     assert df.vx.iloc[-1] < 20.0  # it did brake
+
+
+@pytest.mark.parametrize("kind", ["engine", "fastest-lap-f1"])
+def test_engine_car_energy_balance_braking_and_accelerating(kind):
+    """An engine car braking from 40 m/s and then at full throttle from 5 m/s: kinetic plus
+    potential energy change = the work of the drive torques, brakes, tires, aerodynamics and
+    dampers to 1e-6 of the flows (as the electric car); the friction brakes only dissipate;
+    the wheels never receive more than the engine gives (the differential dissipates
+    k_d (omega_l - omega_r)^2) and the engine never more than its P_max."""
+    model = fm.VehicleModel(_car(kind))
+    p_max = 1000.0 * model.vehicle.powertrain.power_kw
+    for name, options in (("braking", dict(speed=40.0, duration=2.0)),
+                          ("acceleration", dict(duration=3.0))):
+        df = fm.simulate(model, name, energy=True, rtol=1e-8, atol=1e-8, **options)
+        energy = df.kinetic_energy + df.potential_energy
+        work = df.work_motor + df.work_brake + df.work_tire + df.work_aero + df.work_damper
+        flows = sum(np.abs(df[c]).max() for c in ("work_motor", "work_brake", "work_tire"))
+        assert flows > 5e4  # J: real energy flows
+        residual = (energy - energy.iloc[0]) - work
+        assert np.abs(residual).max() < 1e-6 * flows
+        assert np.all(np.diff(df.work_brake) <= 1e-9)
+        assert np.all(df.power_motor <= df.engine_power + 1e-6 * p_max)
+        assert np.all(df.engine_power <= p_max * (1 + 1e-9))
+        assert df.work_regen.abs().max() == 0.0  # an engine does not regenerate
+    assert df.vx.iloc[-1] > 15.0  # it did accelerate
