@@ -265,6 +265,71 @@ def _tire(doc: _Doc, which: str, choice: SuspensionChoice) -> SimplePacejkaParam
         raise FastestLapError(f"{doc.path}: {exc}") from None
 
 
+def _share(doc: _Doc, dotted: str) -> float:
+    """A fraction strictly between 0 and 1 (a brake bias, a roll balance)."""
+    value = doc.number(dotted)
+    if not 0 < value < 1:
+        raise FastestLapError(f"{doc.path}: <{dotted}> = {value:g}; expected in (0, 1)")
+    return value
+
+
+def _sprung_part(doc, mass, inertia, com, axles_x, tracks, radius, mu):
+    """Sprung mass, its centre (x in the file's axes, height) and inertias about it, placed so
+    that with four point unsprung masses ``mu`` at the wheel centres the whole car has the
+    file's mass, mass centre and inertias (each sprung inertia floored at 10% of the file's)."""
+    xf, xr = axles_x
+    m_s = mass - 4 * mu
+    if not m_s > 0.5 * mass:
+        raise FastestLapError(f"{doc.path}: <chassis/mass> = {mass:g} kg is too light")
+    h = -com[2]
+    x_s = (mass * com[0] - 2 * mu * (xf + xr)) / m_s
+    z_wheel = 0.5 * (radius[0] + radius[1])
+    h_s = (mass * h - 4 * mu * z_wheel) / m_s
+    corners = [(xf, tracks[0]), (xf, tracks[0]), (xr, tracks[1]), (xr, tracks[1])]
+    dz = z_wheel - h
+    ixx = sum(mu * ((t / 2) ** 2 + dz**2) for _, t in corners) + m_s * (h_s - h) ** 2
+    iyy = sum(mu * ((x - com[0]) ** 2 + dz**2) for x, _ in corners) + m_s * (
+        (x_s - com[0]) ** 2 + (h_s - h) ** 2
+    )
+    izz = (
+        sum(mu * ((x - com[0]) ** 2 + (t / 2) ** 2) for x, t in corners) + m_s * (x_s - com[0]) ** 2
+    )
+    body = tuple(max(i - u, 0.1 * i, 1.0) for i, u in zip(inertia, (ixx, iyy, izz), strict=True))
+    return m_s, x_s, h_s, body
+
+
+def _springs(choice: SuspensionChoice, corner_mass: float, roll_balance: float):
+    """One axle's spring and damper (the choice's wheel rate and damping ratio on a quarter of
+    the sprung mass) and the two anti-roll bars that make the front's share of the roll
+    stiffness (k t^2 / 2 + bar t^2 per axle, equal tracks) the file's roll balance."""
+    k = choice.wheel_rate
+    c = 2 * choice.damping_ratio * math.sqrt(k * corner_mass)
+    total = k / (2 * min(roll_balance, 1 - roll_balance))  # in units of the wheel rate
+    bars = (roll_balance * total - k / 2, (1 - roll_balance) * total - k / 2)
+    return (
+        AxleSuspension(spring_stiffness=k, damping=c),
+        tuple(AntiRollBar(stiffness=max(b, 0.0)) for b in bars),
+    )
+
+
+def _plain_kinematics(steering_ratio: float):
+    """No camber, toe or Ackermann; the steering input is the road-wheel angle (ratio 1, the
+    peer's) or none (0, a rear axle); +-20 deg of steering, +-80 mm of jounce."""
+    from fullmodel.vehicle.presets import kinematics_from_gains
+
+    return kinematics_from_gains(
+        static_camber=0.0,
+        camber_gain=0.0,
+        camber_steer_gain=0.0,
+        static_toe=0.0,
+        toe_gain=0.0,
+        steering_ratio=steering_ratio,
+        ackermann=0.0,
+        jounce_range=0.08,
+        steer_range=math.radians(20.0),
+    )
+
+
 # how the drag's pitching moment is taken (read_vehicle)
 DRAG_MOMENTS = ("physical", "fastest-lap")
 
@@ -296,8 +361,6 @@ def read_vehicle(path, *, suspension: str = "rigid", drag_moment: str = "physica
         raise FastestLapError(
             f"drag_moment = {drag_moment!r}; expected one of {', '.join(DRAG_MOMENTS)}"
         )
-    from fullmodel.vehicle.presets import kinematics_from_gains
-
     if suspension not in SUSPENSIONS:
         raise FastestLapError(
             f"suspension = {suspension!r}; expected one of {', '.join(SUSPENSIONS)}"
@@ -327,14 +390,8 @@ def read_vehicle(path, *, suspension: str = "rigid", drag_moment: str = "physica
         raise FastestLapError(f"{doc.path}: <chassis/com/z> = {com[2]:g}; expected < 0 (z down)")
     tracks = [num(f"{a}-axle/track", low=0, allow_equal=False) for a in ("front", "rear")]
     wheel_j = [num(f"{a}-axle/inertia", low=0) for a in ("front", "rear")]
-    bias = num("chassis/brake_bias", low=0)
-    if not 0 < bias < 1:
-        raise FastestLapError(f"{doc.path}: <chassis/brake_bias> = {bias:g}; expected in (0, 1)")
-    roll_balance = num("chassis/roll_balance_coefficient")
-    if not 0 < roll_balance < 1:
-        raise FastestLapError(
-            f"{doc.path}: <chassis/roll_balance_coefficient> = {roll_balance:g}; expected in (0, 1)"
-        )
+    bias = _share(doc, "chassis/brake_bias")
+    roll_balance = _share(doc, "chassis/roll_balance_coefficient")
     brake_max = [
         num(f"{a}-axle/brakes/max_torque", low=0, allow_equal=False) for a in ("front", "rear")
     ]
@@ -363,56 +420,13 @@ def read_vehicle(path, *, suspension: str = "rigid", drag_moment: str = "physica
         raise FastestLapError(
             f"{doc.path}: <chassis/pressure_center/x> = {xp:g} is not between the axles"
         )
-    # sprung mass placed so that the whole car has the file's mass centre and inertias
     mu = choice.unsprung_mass
-    m_s = mass - 4 * mu
-    if not m_s > 0.5 * mass:
-        raise FastestLapError(f"{doc.path}: <chassis/mass> = {mass:g} kg is too light")
-    x_s = (mass * com[0] - 2 * mu * (xf + xr)) / m_s  # in the file's x
-    z_wheel = 0.5 * (radius[0] + radius[1])
-    h_s = (mass * h - 4 * mu * z_wheel) / m_s
-    corners = [(xf, tracks[0]), (xf, tracks[0]), (xr, tracks[1]), (xr, tracks[1])]
-    ixx_u = sum(mu * ((t / 2) ** 2 + (z_wheel - h) ** 2) for _, t in corners) + m_s * (h_s - h) ** 2
-    iyy_u = sum(mu * ((x - com[0]) ** 2 + (z_wheel - h) ** 2) for x, _ in corners) + m_s * (
-        (x_s - com[0]) ** 2 + (h_s - h) ** 2
+    m_s, x_s, h_s, body_inertia = _sprung_part(
+        doc, mass, inertia, com, (xf, xr), tracks, radius, mu
     )
-    izz_u = (
-        sum(mu * ((x - com[0]) ** 2 + (t / 2) ** 2) for x, t in corners) + m_s * (x_s - com[0]) ** 2
-    )
-    body_inertia = tuple(
-        max(i - u, 0.1 * i, 1.0) for i, u in zip(inertia, (ixx_u, iyy_u, izz_u), strict=True)
-    )
-    # springs, dampers, bars: the file's lateral load-transfer split (roll stiffness share)
-    k = choice.wheel_rate
-    corner_mass = m_s / 4
-    c = 2 * choice.damping_ratio * math.sqrt(k * corner_mass)
-    total = k / (2 * min(roll_balance, 1 - roll_balance))  # roll stiffness units: wheel rate
-    arb = [roll_balance * total - k / 2, (1 - roll_balance) * total - k / 2]
-    kin_front = kinematics_from_gains(
-        static_camber=0.0,
-        camber_gain=0.0,
-        camber_steer_gain=0.0,
-        static_toe=0.0,
-        toe_gain=0.0,
-        steering_ratio=1.0,
-        ackermann=0.0,
-        jounce_range=0.08,
-        steer_range=math.radians(20.0),
-    )
-    kin_rear = kinematics_from_gains(
-        static_camber=0.0,
-        camber_gain=0.0,
-        camber_steer_gain=0.0,
-        static_toe=0.0,
-        toe_gain=0.0,
-        steering_ratio=0.0,
-        ackermann=0.0,
-        jounce_range=0.08,
-        steer_range=math.radians(20.0),
-    )
-    wheel_inertia = tuple(
-        (wheel_j[0] if wheel_j[0] > 0 else choice.wheel_inertia) for _ in range(2)
-    ) + tuple((wheel_j[1] if wheel_j[1] > 0 else choice.wheel_inertia) for _ in range(2))
+    spring, arb = _springs(choice, m_s / 4, roll_balance)
+    front_j, rear_j = (j if j > 0 else choice.wheel_inertia for j in wheel_j)
+    wheel_inertia = (front_j, front_j, rear_j, rear_j)
     r_driven = radius[0 if driven == "front" else 1]
     src = str(doc.path)
     return Vehicle(
@@ -430,12 +444,12 @@ def read_vehicle(path, *, suspension: str = "rigid", drag_moment: str = "physica
             track_rear=tracks[1],
             cog_height=h_s,
         ),
-        suspension_front=AxleSuspension(spring_stiffness=k, damping=c),
-        suspension_rear=AxleSuspension(spring_stiffness=k, damping=c),
-        antiroll_front=AntiRollBar(stiffness=max(arb[0], 0.0)),
-        antiroll_rear=AntiRollBar(stiffness=max(arb[1], 0.0)),
-        kinematics_front=kin_front,
-        kinematics_rear=kin_rear,
+        suspension_front=spring,
+        suspension_rear=spring,
+        antiroll_front=arb[0],
+        antiroll_rear=arb[1],
+        kinematics_front=_plain_kinematics(steering_ratio=1.0),
+        kinematics_rear=_plain_kinematics(steering_ratio=0.0),
         aero=Aerodynamics(
             drag_coefficient=cd,
             lift_coefficient_front=cl * front_share,

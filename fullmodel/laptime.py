@@ -915,7 +915,7 @@ class LapTimeProblem:
     def _check_arc_length_weights(self, weights) -> dict:
         """Validate ``arc_length_weights``: names of this car's controls, or ``pedal`` for an
         engine car; finite weights >= 0."""
-        allowed = tuple(self.control_names) + (("pedal",) if self.engine else ())
+        allowed = tuple(dict.fromkeys(self.control_names + (("pedal",) if self.engine else ())))
         out = {}
         for name, value in dict(weights or {}).items():
             if name not in allowed:

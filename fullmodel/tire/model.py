@@ -56,6 +56,31 @@ class TireModel:
         model reads them."""
         raise NotImplementedError
 
+
+    def _build_functions(self, name: str, syms, out: dict) -> None:
+        """``function`` (every output of :data:`OUTPUT_NAMES`) and ``jacobian_function`` (the
+        five forces and their 5x5 Jacobian) from the output expressions ``out`` of ``syms``."""
+        options = {"cse": True}
+        self.function = ca.Function(
+            name,
+            syms,
+            # densify: a structurally zero output (Mx of a file without QSX) would otherwise
+            # have no nonzero and the zero-copy buffer would leave its memory unwritten.
+            [ca.densify(out[n]) for n in OUTPUT_NAMES],
+            list(INPUT_NAMES),
+            list(OUTPUT_NAMES),
+            options,
+        )
+        forces = ca.vertcat(*[out[n] for n in FORCE_NAMES])
+        jac = ca.jacobian(forces, ca.vertcat(*syms))
+        self.jacobian_function = ca.Function(
+            f"{name}_jacobian",
+            syms,
+            [ca.densify(forces), ca.densify(ca.reshape(jac, 25, 1))],
+            list(INPUT_NAMES),
+            ["forces", "jac"],
+            options,
+        )
     def _map(self, which: str, n: int) -> ca.Function:
         mapped = self.__dict__.setdefault("_mapped", {})
         key = (which, n)
@@ -209,27 +234,7 @@ class MagicFormula(TireModel):
             limit_checks=limit_checks,
             reg=regularisation,
         )
-        options = {"cse": True}
-        self.function = ca.Function(
-            "magic_formula",
-            syms,
-            # densify: a structurally zero output (Mx of a file without QSX) would otherwise
-            # have no nonzero and the zero-copy buffer would leave its memory unwritten.
-            [ca.densify(out[n]) for n in OUTPUT_NAMES],
-            list(INPUT_NAMES),
-            list(OUTPUT_NAMES),
-            options,
-        )
-        forces = ca.vertcat(*[out[n] for n in FORCE_NAMES])
-        jac = ca.jacobian(forces, ca.vertcat(*syms))
-        self.jacobian_function = ca.Function(
-            "magic_formula_jacobian",
-            syms,
-            [ca.densify(forces), ca.densify(ca.reshape(jac, 25, 1))],
-            list(INPUT_NAMES),
-            ["forces", "jac"],
-            options,
-        )
+        self._build_functions("magic_formula", syms, out)
         # With jit, a map over a fixed chunk of points is compiled as one C function (the loop
         # inside C is 1.7x faster than CasADi mapping a compiled scalar Function); batches are
         # cut into chunks and the remainder goes through the virtual machine.

@@ -44,8 +44,7 @@ from dataclasses import dataclass, fields
 import casadi as ca
 
 from fullmodel.errors import TireInputError
-from fullmodel.tire.equations import OUTPUT_NAMES
-from fullmodel.tire.model import FORCE_NAMES, INPUT_NAMES, TireModel
+from fullmodel.tire.model import INPUT_NAMES, TireModel
 
 __all__ = ["SimplePacejkaParameters", "SimplePacejka"]
 
@@ -121,25 +120,7 @@ class SimplePacejka(TireModel):
         self.parameters = parameters
         syms = [ca.SX.sym(n) for n in INPUT_NAMES]
         out = self.expressions(*syms)
-        options = {"cse": True}
-        self.function = ca.Function(
-            "simple_pacejka",
-            syms,
-            [ca.densify(out[n]) for n in OUTPUT_NAMES],
-            list(INPUT_NAMES),
-            list(OUTPUT_NAMES),
-            options,
-        )
-        forces = ca.vertcat(*[out[n] for n in FORCE_NAMES])
-        jac = ca.jacobian(forces, ca.vertcat(*syms))
-        self.jacobian_function = ca.Function(
-            "simple_pacejka_jacobian",
-            syms,
-            [ca.densify(forces), ca.densify(ca.reshape(jac, 25, 1))],
-            list(INPUT_NAMES),
-            ["forces", "jac"],
-            options,
-        )
+        self._build_functions("simple_pacejka", syms, out)
 
     def _line(self, fz, x1: float, x2: float):
         p = self.parameters
