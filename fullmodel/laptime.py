@@ -58,6 +58,7 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
+from fullmodel.energy import LossModel, battery_power
 from fullmodel.errors import ChicaneError, UnknownNameError, close_matches_hint
 from fullmodel.model import SIGNAL_NAMES, STATE_NAMES, ModelOptions, VehicleModel
 from fullmodel.qss import envelope, qss_lap
@@ -122,6 +123,19 @@ CONTROL_RATE_REF = dict(steer=2.0, brake=50000.0, throttle=10.0, pedal=10.0) | {
 }
 # the smoothing weight (module docstring: what it costs and what it buys)
 CONTROL_RATE_WEIGHT = 5e-3
+# the unit of the energy state of an energy-limited lap [J] (a lap's energy is 1-30 MJ)
+ENERGY_UNIT_J = 1e5
+
+
+def _check_budget(value) -> float:
+    """An energy budget per lap [MJ]: a finite number > 0."""
+    try:
+        budget = float(value)
+    except (TypeError, ValueError):
+        budget = float("nan")
+    if not (np.isfinite(budget) and budget > 0):
+        raise ProblemError(f"energy_per_lap_mj = {value!r}; expected a number of MJ > 0")
+    return budget
 
 
 @dataclass
@@ -151,7 +165,14 @@ class LapTimeResult:
     free: tuple = ()
     objective: float = float("nan")
     attempts: tuple = ()
+    energy: dict = field(default_factory=dict)
     raw: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def energy_per_lap_mj(self) -> float:
+        """The energy the car's source gave over the lap [MJ] (battery net of regeneration, or
+        the engine's shaft work); NaN for a result saved before energy was reported."""
+        return float(self.energy.get("energy_per_lap_mj", float("nan")))
 
     def to_dict(self) -> dict:
         return dict(
@@ -169,6 +190,7 @@ class LapTimeResult:
             free=list(self.free),
             objective=self.objective,
             attempts=[dict(a) for a in self.attempts],
+            energy=dict(self.energy),
         )
 
     def save(self, stem: str | Path) -> tuple[Path, Path]:
@@ -201,6 +223,7 @@ class LapTimeResult:
             free=tuple(meta.get("free", ())),
             objective=meta.get("objective", float("nan")),
             attempts=tuple(meta.get("attempts", ())),
+            energy=dict(meta.get("energy", {})),
         )
 
 
@@ -295,6 +318,8 @@ class LapTimeProblem:
         warm_max_iter: int = 40,
         half_width: float | None = None,
         arc_length_weights: dict | None = None,
+        energy_per_lap_mj: float | None = None,
+        losses: LossModel | None = None,
     ):
         if scheme not in SCHEMES:
             raise ProblemError(f"scheme = {scheme!r}; expected one of {', '.join(SCHEMES)}")
@@ -351,6 +376,11 @@ class LapTimeProblem:
             warm_max_iter=int(warm_max_iter),
         )
         self._cold_iterations: list[int] = []  # successful cold solves (_warm_cap)
+        self.losses = losses or LossModel()
+        self.energy_limited = energy_per_lap_mj is not None
+        self.energy_budget = (
+            _check_budget(energy_per_lap_mj) if self.energy_limited else float("nan")
+        )
         self._half_width_given = half_width
         self.arc_length_weights = self._check_arc_length_weights(arc_length_weights)
         self.control_rate_ref = dict(CONTROL_RATE_REF) | dict(control_rate_ref or {})
@@ -441,14 +471,20 @@ class LapTimeProblem:
             bound((brake.max_torque_front - balance * u[-1]) / 1000.0, 0.0)
             bound((brake.max_torque_rear - (1.0 - balance) * u[-1]) / 1000.0, 0.0)
         self._g_bounds = (lo, hi)
+        power = self._energy_power(s_, p)
+        outputs, names = [dxds, dtds], ["dxds", "dtds"]
+        if self.energy_limited:  # the energy state's rate, in ENERGY_UNIT_J per metre
+            outputs.append(power[0] * dtds / ENERGY_UNIT_J)
+            names.append("deds")
         self.node = ca.Function(
             "node",
             [xi, ui, ai, p, kappa],
-            [dxds, dtds, ca.vertcat(*g, residual)],
+            outputs + [ca.vertcat(*g, residual)],
             ["xi", "ui", "ai", "p", "kappa"],
-            ["dxds", "dtds", "g"],
+            names + ["g"],
             {"cse": True},
         )
+        self.node_energy = ca.Function("node_energy", [xi, ui, p], [ca.vertcat(*power)])
         self._g_bounds = (
             self._g_bounds[0] + [0.0] * len(_ASCALE),
             self._g_bounds[1] + [0.0] * len(_ASCALE),
@@ -458,6 +494,24 @@ class LapTimeProblem:
         self._accel = ca.Function(
             "accel", [xi, ui, p], [self._accelerations(m, full, u, p) / _ASCALE]
         )
+
+    def _energy_power(self, s_, p):
+        """(net, mechanical, losses) [W] of the energy source: the battery of the electric car,
+        the engine of an engine car (:mod:`fullmodel.energy`)."""
+        if self.engine:
+            shaft = s_("engine_power")
+            return shaft, shaft, ca.SX(0.0)
+        ratings, speeds = self.model.motor_rating(p)
+        mechanical = s_("power_motor")
+        net, losses = battery_power(
+            mechanical,
+            [s_(f"motor_torque_{c}") for c in CORNERS],
+            [s_(f"motor_speed_rpm_{c}") for c in CORNERS],
+            [ratings[i] for i in range(4)],
+            [speeds[i] for i in range(4)],
+            self.losses,
+        )
+        return net, mechanical, losses
 
     def _motor_constraints(self, m, u, p, s_, bound, physical) -> None:
         """The electric powertrain's path constraints: each motor's torque envelope (eq. 11)
@@ -566,6 +620,9 @@ class LapTimeProblem:
             XM=ca.MX.sym("XM", nx, N) if hs else None,
             UM=ca.MX.sym("UM", nu, N) if hs else None,
             AM=ca.MX.sym("AM", na, N) if hs else None,
+            # energy-limited laps: the energy drawn since the start, at every node and at the
+            # end of the lap (not periodic: node N is its own)
+            E=ca.MX.sym("E", 1, N + 1) if self.energy_limited else None,
         )
         n_p = len(self.design_variables)
         free_idx = [self.design_variables.index(f) for f in free]
@@ -579,8 +636,13 @@ class LapTimeProblem:
             else ca.MX(0, 1)
         )
         names = ("X", "U", "A", "XM", "UM", "AM") if hs else ("X", "U", "A")
+        if self.energy_limited:
+            names += ("E",)
         w = ca.vertcat(*[ca.vec(sym[n]) for n in names], P_free)
-        layout = dict(nx=nx, nu=nu, na=na, N=N, n_nodes=n_nodes, hs=hs, n_free=len(free))
+        layout = dict(
+            nx=nx, nu=nu, na=na, N=N, n_nodes=n_nodes, hs=hs, n_free=len(free),
+            energy=self.energy_limited,
+        )
         return sym, w, P_par, P, layout
 
     def _outer(self, sym, Y, layout):
@@ -591,7 +653,8 @@ class LapTimeProblem:
         closed = self.track.closed
         h = np.diff(self.s)
         X = sym["X"]
-        F, DT, G = Y[:nx, :n_nodes], Y[nx, :n_nodes], Y[nx + 1 :, :n_nodes]
+        ne = 1 if layout["energy"] else 0  # the energy rate's row
+        F, DT, G = Y[:nx, :n_nodes], Y[nx, :n_nodes], Y[nx + 1 + ne :, :n_nodes]
         idx_next = list(range(1, N)) + ([0] if closed else [N])
         X_k, X_k1 = X[:, :N], X[:, idx_next]
         F_k, F_k1 = F[:, :N], F[:, idx_next]
@@ -600,7 +663,7 @@ class LapTimeProblem:
         defects = []
         FM = DTM = GM = None
         if hs:
-            FM, DTM, GM = Y[:nx, n_nodes:], Y[nx, n_nodes:], Y[nx + 1 :, n_nodes:]
+            FM, DTM, GM = Y[:nx, n_nodes:], Y[nx, n_nodes:], Y[nx + 1 + ne :, n_nodes:]
             XM = sym["XM"]
             defects.append(XM - 0.5 * (X_k + X_k1) - (F_k - F_k1) * ca.repmat(H, nx, 1) / 8)
             defects.append(X_k1 - X_k - (F_k + 4 * FM + F_k1) * ca.repmat(H, nx, 1) / 6)
@@ -608,6 +671,15 @@ class LapTimeProblem:
         else:
             defects.append(X_k1 - X_k - (F_k + F_k1) * ca.repmat(H, nx, 1) / 2)
             lap_time = ca.sum2((DT_k + DT_k1) * H / 2)
+        if ne:  # the energy state: the lap time's quadrature of the energy rate
+            E = sym["E"]
+            R = Y[nx + 1, :n_nodes]
+            R_k, R_k1 = R[:, :N], R[:, idx_next]
+            if hs:
+                gain = (R_k + 4 * Y[nx + 1, n_nodes:] + R_k1) * H / 6
+            else:
+                gain = (R_k + R_k1) * H / 2
+            defects.append(E[:, 1:] - E[:, :N] - gain)
         smoothing = self._control_rate_penalty(
             sym["U"], sym["UM"], DT, DTM if hs else None, h, idx_next, N
         ) + self._arc_length_penalty(sym["U"], sym["UM"], h, N)
@@ -809,7 +881,7 @@ class LapTimeProblem:
             self._kernels.use_compiled(self.options["compile"])
         return self._kernels
 
-    def _lap_gradient(self, solver, layout, w, lam_g, lam_x, p, lbx, ubx) -> np.ndarray:
+    def _lap_gradient(self, solver, layout, w, lam_g, lam_x, p, lbx, ubx, upper=None):
         """d(lap time)/dp at a solution of the smoothed problem (objective = lap + smoothing).
 
         The multipliers give d(objective)/dp (envelope theorem); the lap alone also moves with
@@ -826,7 +898,14 @@ class LapTimeProblem:
         and one adjoint solve K z = [d lap/dw; 0] gives
         d lap/dp = d lap/dp|_w - z^T [d2L/dw dp + J_I^T sigma dg_I/dp; dg_E/dp]
         (fixed variables, lbx = ubx, are left out). The sparse LU is of the size of one IPOPT
-        iteration's KKT matrix."""
+        iteration's KKT matrix.
+
+        With ``upper`` (the index of a variable in w whose upper bound b is active: the energy
+        state at the end of an energy-limited lap) it returns (gradient, d lap / d b): the
+        variable is held at its bound (w_upper = b, left out of the system like a fixed one)
+        and b is one more parameter, whose cross term is the system's own column of that
+        variable. (Differentiating the variable's complementarity instead, d z = sigma (dw - db)
+        with sigma ~ 1e8 at an active bound, loses digits to cancellation: 5% on Norisring.)"""
         import scipy.sparse as sparse
         from scipy.sparse.linalg import splu
 
@@ -875,7 +954,7 @@ class LapTimeProblem:
         sigma = np.where(equal, 0.0, np.abs(lam_g) / np.maximum(gap, 1e-10))
         gap_x = np.where(lam_x > 0, ubx - w, w - lbx)
         sigma_x = np.abs(lam_x) / np.maximum(gap_x, 1e-10)
-        keep = np.flatnonzero(lbx < ubx)
+        keep = np.flatnonzero((lbx < ubx) & (np.arange(nw) != (-1 if upper is None else upper)))
         ineq = np.flatnonzero(~equal)
         J_E, J_I = J[np.flatnonzero(equal)][:, keep], J[ineq][:, keep]
         top = (
@@ -883,10 +962,17 @@ class LapTimeProblem:
         )
         K = sparse.bmat([[top, J_E.T], [J_E, None]], format="csc")
         rhs = np.concatenate([lap_w.ravel()[keep], np.zeros(J_E.shape[0])])
-        z = splu(K).solve(rhs)
+        lu = splu(K)
+        z = lu.solve(rhs)
         cross_w = hwp[keep] + J_I.T @ (sigma[ineq][:, None] * gp[ineq])
         cross = np.vstack([cross_w, gp[equal]])
-        return lap_p.ravel() - z @ cross
+        grad = lap_p.ravel() - z @ cross
+        if upper is None:
+            return grad
+        J_up = J[:, [upper]].toarray().ravel()
+        col = H[keep][:, [upper]].toarray().ravel() + J_I.T @ (sigma[ineq] * J_up[ineq])
+        cross_b = np.concatenate([col, J_up[equal]])
+        return grad, float(lap_w.ravel()[upper] - z @ cross_b)
 
     def _control_rate_penalty(self, U, UM, DT, DTM, h, idx_next, N):
         """The smoothing term: weight * integral of (du/dt / reference rate)^2 dt summed over
@@ -960,7 +1046,7 @@ class LapTimeProblem:
         return total
 
     # ------------------------------------------------------------------ guesses and bounds
-    def _bounds(self, layout, free, free_bounds):
+    def _bounds(self, layout, free, free_bounds, budget=None):
         nx, n_nodes, N = layout["nx"], layout["n_nodes"], layout["N"]
         s = self.s[:n_nodes]
         wl, wr = self.track.width_at(s)
@@ -1011,6 +1097,12 @@ class LapTimeProblem:
                 uhi[:, :1].repeat(N, axis=1).ravel(order="F"),
                 np.full(na * N, np.inf),
             ]
+        if layout["energy"]:  # none drawn at the start, at most the budget at the end
+            elo, ehi = np.full(N + 1, -np.inf), np.full(N + 1, np.inf)
+            elo[0] = ehi[0] = 0.0
+            ehi[N] = 1e6 * (self.energy_budget if budget is None else budget) / ENERGY_UNIT_J
+            parts_lo.append(elo)
+            parts_hi.append(ehi)
         plo = [free_bounds[f][0] for f in free]
         phi = [free_bounds[f][1] for f in free]
         return np.concatenate(parts_lo + [plo]), np.concatenate(parts_hi + [phi])
@@ -1105,7 +1197,35 @@ class LapTimeProblem:
             if AM is None:
                 AM = np.asarray(self._accel.map(N)(XM, UM, p))
             parts += [XM.ravel(order="F"), UM.ravel(order="F"), AM.ravel(order="F")]
+        if layout["energy"]:
+            parts.append(self._energy_guess(X, U, p, layout))
         return np.concatenate(parts)
+
+    def _energy_rate(self, X, U, p, s) -> np.ndarray:
+        """dE/ds [J/m] of the energy source at scaled states ``X`` and controls ``U`` (columns
+        at arc lengths ``s``): its power over the speed along the centre line."""
+        net = np.asarray(self.node_energy.map(X.shape[1])(X, U, p))[0]
+        x = self._ref[:, None] + self._xs[:, None] * X
+        i = {k: OCP_STATES.index(k) for k in ("vx", "vy", "n", "chi")}
+        kap = self.track.curvature_at(s)
+        sdot = (x[i["vx"]] * np.cos(x[i["chi"]]) - x[i["vy"]] * np.sin(x[i["chi"]])) / (
+            1.0 - x[i["n"]] * kap
+        )
+        return net / np.maximum(sdot, 0.5)
+
+    def _energy_guess(self, X, U, p, layout) -> np.ndarray:
+        """The energy state of a guess: its energy rate integrated along the mesh (trapezoidal
+        rule on the nodes), scaled down to the budget when the guess draws more."""
+        N, n_nodes = layout["N"], layout["n_nodes"]
+        rate = self._energy_rate(X, U, p, self.s[:n_nodes]) / ENERGY_UNIT_J
+        if self.track.closed:
+            rate = np.append(rate, rate[0])
+        E = np.concatenate([[0.0], np.cumsum(0.5 * (rate[:-1] + rate[1:]) * np.diff(self.s))])
+        budget = getattr(self, "_active_budget", None) or self.energy_budget
+        cap = 1e6 * budget / ENERGY_UNIT_J
+        if E[N] > cap:
+            E *= cap / E[N]
+        return E
 
     def _guess_accelerations(self, X, times) -> np.ndarray:
         """Scaled generalised accelerations that agree with the guess's own motion: the time
@@ -1169,10 +1289,26 @@ class LapTimeProblem:
 
     # ------------------------------------------------------------------ solve
     def solve(
-        self, design: dict | None = None, warm_start: LapTimeResult | None = None
+        self,
+        design: dict | None = None,
+        warm_start: LapTimeResult | None = None,
+        *,
+        energy_per_lap_mj: float | None = None,
     ) -> LapTimeResult:
-        """Minimum lap time for ``design`` (missing names take the vehicle's values)."""
-        return self._run(design or {}, (), {}, warm_start)
+        """Minimum lap time for ``design`` (missing names take the vehicle's values);
+        ``energy_per_lap_mj`` changes the budget of an energy-limited problem for this solve
+        (the NLP is the same, only a bound moves)."""
+        return self._run(design or {}, (), {}, warm_start, self._budget(energy_per_lap_mj))
+
+    def _budget(self, value) -> float | None:
+        if value is None:
+            return self.energy_budget if self.energy_limited else None
+        if not self.energy_limited:
+            raise ProblemError(
+                f"energy_per_lap_mj = {value!r} given to a problem built without an energy "
+                "bound; build it with LapTimeProblem(..., energy_per_lap_mj=...)"
+            )
+        return _check_budget(value)
 
     def refine(
         self,
@@ -1180,6 +1316,8 @@ class LapTimeProblem:
         free=(),
         bounds: dict | None = None,
         warm_start: LapTimeResult | None = None,
+        *,
+        energy_per_lap_mj: float | None = None,
     ) -> LapTimeResult:
         """Solve with the design variables ``free`` as bounded decision variables (eq. 59)."""
         free = tuple(free)
@@ -1199,7 +1337,7 @@ class LapTimeProblem:
                     f"but got low={lo}, high={hi}"
                 )
             box[name] = (lo, hi)
-        return self._run(design or {}, free, box, warm_start)
+        return self._run(design or {}, free, box, warm_start, self._budget(energy_per_lap_mj))
 
     def _warm_cap(self) -> int:
         """Iteration cap of a warm start: half the median iteration count of this problem's
@@ -1223,10 +1361,11 @@ class LapTimeProblem:
             w0, _ = self._qss_guess(layout, p)
         return np.concatenate([w0, [p[self.design_variables.index(f)] for f in free]])
 
-    def _run(self, design, free, box, warm_start) -> LapTimeResult:
+    def _run(self, design, free, box, warm_start, budget=None) -> LapTimeResult:
         p = self.model.params(design)
         solver, layout = self._solver_for(free)
-        lbx, ubx = self._bounds(layout, free, box)
+        self._active_budget = budget  # the guesses scale their energy state to it
+        lbx, ubx = self._bounds(layout, free, box, budget)
         duals = {}
         raw = getattr(warm_start, "raw", None) or {}
         same_mesh = (
@@ -1246,6 +1385,10 @@ class LapTimeProblem:
         )
         spans = np.array([CATALOGUE[n].high - CATALOGUE[n].low for n in self.design_variables])
         distance = float(np.max(np.abs(p - old_p) / spans)) if len(spans) else 0.0
+        if budget is not None and warm_start is not None:
+            # a budget change counts as a design change of its share of the budget
+            old_budget = (warm_start.energy or {}).get("budget_mj", budget)
+            distance = max(distance, abs(budget - old_budget) / budget)
         start = "qss"
         if same_mesh and distance <= self.WARM_FAR:
             start = "warm"
@@ -1359,6 +1502,13 @@ class LapTimeProblem:
                     gradient[name] = float(lap_grad[i])
         traj = self._trajectory(w, layout, p_used)
         lap_time = float(layout["lap_of"](w, p)[0])
+        energy = self._energy_report(w, layout, p_used)
+        if layout["energy"]:
+            energy["budget_mj"] = float(budget)
+            energy["state_end_mj"] = float(w[len(w) - len(free) - 1]) * ENERGY_UNIT_J / 1e6
+            energy["dlap_denergy_s_per_mj"] = float("nan")
+            if success:
+                energy.update(self._energy_slope(solver, layout, w, sol, p, lbx, ubx, free))
         return LapTimeResult(
             success=success,
             status=status,
@@ -1375,11 +1525,80 @@ class LapTimeProblem:
             scheme=self.scheme,
             track=self.track.name,
             free=free,
+            energy=energy,
             raw=dict(
                 x=w,
                 lam_g=np.asarray(sol["lam_g"]).ravel(),
                 lam_x=np.asarray(sol["lam_x"]).ravel(),
             ),
+        )
+
+    def _energy_slope(self, solver, layout, w, sol, p, lbx, ubx, free) -> dict:
+        """dT/dE [s/MJ] of an energy-limited solve: the lap's sensitivity to the budget, the
+        upper bound of the energy state at the end of the lap. Without smoothing it is minus
+        that bound's multiplier (envelope theorem); with it, the lap's own share through the
+        KKT sensitivity (:meth:`_lap_gradient`), as for the design gradient; the multiplier's
+        (the objective's slope, smoothing included) is kept beside it.
+
+        Warm starts at another budget (a sweep) take 20-25 iterations on Norisring for a 2%
+        change where a cold solve takes 33: the energy's price changes where the car lifts
+        and regenerates all round the lap, an active-set change at many nodes; a first-order
+        step along the solution's tangent dw/db saved no iteration."""
+        end = len(w) - len(free) - 1
+        lam_x = np.asarray(sol["lam_x"]).ravel()
+        per_mj = 1e6 / ENERGY_UNIT_J
+        lam_g = np.asarray(sol["lam_g"]).ravel()
+        _, slope = self._lap_gradient(solver, layout, w, lam_g, lam_x, p, lbx, ubx, upper=end)
+        smoothed = self.options["control_rate_weight"] > 0 or bool(self.arc_length_weights)
+        return dict(
+            dlap_denergy_s_per_mj=(slope if smoothed else -float(lam_x[end])) * per_mj,
+            dobjective_denergy_s_per_mj=-float(lam_x[end]) * per_mj,
+        )
+
+    def _energy_report(self, w, layout, p) -> dict:
+        """Energy per lap of a solution [MJ] (:data:`~fullmodel.energy.ENERGY_FIELDS`): the
+        source's net energy, what it gave and got back, the mechanical work of the motors (or
+        engine) driving and regenerating and the losses, each the integral over the lap's
+        time by the scheme's own quadrature (nodes and midpoints with Simpson's weights for
+        Hermite-Simpson, the trapezoidal rule otherwise), the one the energy state uses."""
+        nx, nu, na, N = layout["nx"], layout["nu"], layout["na"], layout["N"]
+        n = layout["n_nodes"]
+        X = w[: nx * n].reshape(nx, n, order="F")
+        U = w[nx * n : (nx + nu) * n].reshape(nu, n, order="F")
+        idx_next = list(range(1, N)) + ([0] if self.track.closed else [N])
+        h = np.diff(self.s)
+
+        def per_metre(Xp, Up, s):
+            parts = np.asarray(self.node_energy.map(Xp.shape[1])(Xp, Up, p))
+            x = self._ref[:, None] + self._xs[:, None] * Xp
+            i = {k: OCP_STATES.index(k) for k in ("vx", "vy", "n", "chi")}
+            sdot = (x[i["vx"]] * np.cos(x[i["chi"]]) - x[i["vy"]] * np.sin(x[i["chi"]])) / (
+                1.0 - x[i["n"]] * self.track.curvature_at(s)
+            )
+            net, mech, loss = parts / sdot
+            return np.vstack(
+                [net, np.maximum(net, 0), np.maximum(-net, 0),
+                 np.maximum(mech, 0), np.maximum(-mech, 0), loss]
+            )
+
+        node = per_metre(X, U, self.s[:n])
+        if layout["hs"]:
+            start = (nx + nu + na) * n
+            XM = w[start : start + nx * N].reshape(nx, N, order="F")
+            UM = w[start + nx * N : start + (nx + nu) * N].reshape(nu, N, order="F")
+            mid = per_metre(XM, UM, 0.5 * (self.s[:-1] + self.s[1:]))
+            total = ((node[:, :N] + 4 * mid + node[:, idx_next]) * h / 6).sum(axis=1)
+        else:
+            total = ((node[:, :N] + node[:, idx_next]) * h / 2).sum(axis=1)
+        net, drawn, regen, drive, braking, losses = total / 1e6
+        return dict(
+            energy_per_lap_mj=float(net),
+            drawn_mj=float(drawn),
+            regenerated_mj=float(regen),
+            regenerated_share=float(regen / drawn) if drawn > 0 else 0.0,
+            mechanical_drive_mj=float(drive),
+            mechanical_regen_mj=float(braking),
+            losses_mj=float(losses),
         )
 
     def controls_applied(self, result: LapTimeResult) -> pd.DataFrame:

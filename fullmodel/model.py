@@ -558,6 +558,16 @@ class VehicleModel:
             ],
         )
         self._gear = ca.Function("gear", [p], [ca.vertcat(*[q["gear_ratio"][a] for a in AXLE])])
+        # each corner's motor rating, P_max [kW] and base speed [rpm] (the loss model's size);
+        # zeros for an engine car
+        speeds = (
+            [0.0] * 4
+            if self.vehicle.powertrain_kind == "engine"
+            else [q["base_speed_rpm"][a] for a in AXLE]
+        )
+        self._motor_rating = ca.Function(
+            "motor_rating", [p], [ca.vertcat(*mass.motor_power_kw), ca.vertcat(*speeds)]
+        )
         self._balance = ca.Function("balance", [p], [q["brake_balance"]])
         # steering ratio at the straight-ahead position: input angle per mean road-wheel angle
         k = self.vehicle.kinematics_front.road_wheel_steer
@@ -819,6 +829,11 @@ class VehicleModel:
     def brake_balance(self, p):
         """Front share of the friction brake torque for the parameter vector ``p``."""
         return self._balance(p)
+
+    def motor_rating(self, p):
+        """(P_max [kW], base speed [rpm]) of the four corners' motors for the parameter vector
+        ``p`` (zeros for an engine car): the size the motor loss model scales with."""
+        return self._motor_rating(p)
 
     def gear_ratio(self, corner: int, p):
         """Gear ratio i_g of ``corner`` (0..3) for the parameter vector ``p``."""
