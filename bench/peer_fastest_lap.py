@@ -56,7 +56,10 @@ PEERS = Path(__file__).resolve().parents[2] / "shared" / "peers" / "fastest-lap"
 OUT = Path(__file__).resolve().parent / "results" / "peer_fastest_lap"
 PEER_LAP = 77.791438
 PEER_LAP_WHEEL_INERTIA = 78.106952
+PEER_LAP_ENERGY = 79.733713  # engine energy per lap <= 24 MJ
 PEER_WEIGHTS = {"steer": 50.0, "pedal": 20 * 8e-4}
+FREE_LAP = "f1_optimal_laptime_catalunya_discrete.xml"
+ENERGY_LAP = "f1_optimal_laptime_catalunya_engine_energy_limited.xml"
 
 BASE = dict(
     suspension="rigid",
@@ -70,7 +73,12 @@ BASE = dict(
     control_rate_weight=0.0,
     half_width=0.73,
     wheel_inertia=None,
+    energy=None,
+    pedal_smoothing=1e-3,
 )
+# the peer's energy-limited lap: 24 MJ of engine work per lap, throttle weight 8e-4 (not
+# 20 x 8e-4) and its throttle smoothing 1e-2 (``smooth_throttle_coeff``; 1e-5 in the free lap)
+ENERGY = BASE | dict(energy=24.0, weights={"steer": 50.0, "pedal": 8e-4})
 STEP2 = BASE | dict(suspension="f1")
 STEP3 = STEP2 | dict(scheme="hermite-simpson", nodes=None, spacing=10.0)
 STEP4 = STEP3 | dict(weights=None, control_rate_weight=CONTROL_RATE_WEIGHT)
@@ -95,6 +103,9 @@ RUNS = {
         "5: the physical drag moment (chicane's model of this car)",
         STEP4 | dict(drag_moment="physical"),
     ),
+    "E1": ("E1: 1 with the engine energy per lap <= 24 MJ (peer: 79.734 s)", ENERGY),
+    "E1a": ("E1 with the peer's throttle smoothing 1e-2", ENERGY | dict(pedal_smoothing=1e-2)),
+    "E2": ("E2: 2 (realistic suspension) with <= 24 MJ", ENERGY | dict(suspension="f1")),
 }
 
 
@@ -127,11 +138,12 @@ def solve(name: str, cfg: dict, track) -> dict:
         track,
         spacing=spacing,
         scheme=cfg["scheme"],
-        model_options=ModelOptions(pedal=cfg["pedal"]),
+        model_options=ModelOptions(pedal=cfg["pedal"], pedal_smoothing=cfg["pedal_smoothing"]),
         half_width=cfg["half_width"],
         arc_length_weights=cfg["weights"],
         control_rate_weight=cfg["control_rate_weight"],
         max_wall_time=1800.0,
+        energy_per_lap_mj=cfg["energy"],
     )
     start = None
     if name in STARTS and (OUT / STARTS[name] / "lap.json").is_file():
@@ -149,16 +161,17 @@ def solve(name: str, cfg: dict, track) -> dict:
         objective=result.objective,
         iterations=result.iterations,
         seconds=time.perf_counter() - t0,
-        **compare(result.trajectory),
+        energy=result.energy,
+        **compare(result.trajectory, ENERGY_LAP if cfg["energy"] else FREE_LAP),
     )
     done.write_text(json.dumps(summary, indent=2, default=str))
     return summary
 
 
-def compare(traj) -> dict:
-    """Differences to the peer's stored lap at its 500 points (chicane's trajectory
-    interpolated periodically at the peer's arc lengths)."""
-    lap = read_lap(PEERS / "f1_optimal_laptime_catalunya_discrete.xml")
+def compare(traj, reference=FREE_LAP) -> dict:
+    """Differences to the peer's stored lap ``reference`` at its 500 points (chicane's
+    trajectory interpolated periodically at the peer's arc lengths)."""
+    lap = read_lap(PEERS / reference)
     s_peer = lap.s.to_numpy()
     s = traj.s.to_numpy()
     length = read_track(PEERS / "catalunya.xml").length
@@ -201,6 +214,7 @@ def figure(rows) -> Path | None:
     top.plot(lap.s, 3.6 * lap.speed, color="k", lw=1.6, label=f"fastest-lap {PEER_LAP:.3f} s")
     done = {r["name"] for r in rows}
     last = next((n for n in ("5", "4", "3", "2") if n in done), None)  # chicane's own end
+    rows = [r for r in rows if not r["config"].get("energy")]
     for name, color in (("1", "tab:blue"), (last, "tab:orange")):
         row = next((r for r in rows if r["name"] == name), None)
         if row is None:
@@ -259,7 +273,9 @@ def main() -> int:
     )
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        ref = PEER_LAP_WHEEL_INERTIA if r["name"] == "1d" else PEER_LAP
+        ref = {"1d": PEER_LAP_WHEEL_INERTIA}.get(r["name"], PEER_LAP)
+        if r["config"].get("energy"):
+            ref = PEER_LAP_ENERGY
         fz = sum(r["fz_rms_n"].values()) / 4
         print(
             f"| {r['name']} | {r['label']} | {r['lap']:.3f} | "

@@ -197,6 +197,7 @@ def _solve(args) -> int:
         half_width=args.half_width,
         arc_length_weights=_arc_length_weights(args.arc_length_weights),
         control_rate_weight=args.control_rate_weight,
+        energy_per_lap_mj=args.energy_per_lap_mj,
     )
     print(f"built in {problem.build_time_s:.1f} s; solving ...", flush=True)
     if free:
@@ -209,6 +210,18 @@ def _solve(args) -> int:
     )
     for name, value in result.gradient.items():
         print(f"  d lap time / d {name} = {value:.6g}")
+    e = result.energy
+    if e:
+        print(
+            f"energy per lap {e['energy_per_lap_mj']:.4f} MJ   drawn {e['drawn_mj']:.4f} MJ   "
+            f"regenerated {e['regenerated_mj']:.4f} MJ ({100 * e['regenerated_share']:.1f}%)   "
+            f"losses {e['losses_mj']:.4f} MJ"
+        )
+    if "budget_mj" in e:
+        print(
+            f"  bound {e['budget_mj']:.4f} MJ: d lap time / d energy = "
+            f"{e['dlap_denergy_s_per_mj']:.6g} s/MJ"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(result.to_dict(), indent=2))
         print(f"wrote {args.json}")
@@ -485,6 +498,11 @@ def _parser() -> argparse.ArgumentParser:
         "(rigid: behaves as its quasi-static load transfer; f1: realistic)",
     )
     solve.add_argument("--half-width", type=float, help="car half width for the track limits [m]")
+    solve.add_argument(
+        "--energy-per-lap-mj", type=float, metavar="E",
+        help="bound the energy per lap [MJ] (battery net of regeneration; an engine car's "
+        "shaft work) and report dT/dE",
+    )
     solve.add_argument(
         "--control-rate-weight", type=float, default=5e-3,
         help="weight of chicane's control-rate smoothing (default 5e-3; 0 turns it off)",
