@@ -197,7 +197,10 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
     if not todo:
         return []
     ev = LapTimeEvaluator(spec, folder)
-    free = [d.name for d in spec.numeric]
+    from .spec import ENERGY_AXIS
+
+    # the energy axis stays at the trial's budget (more energy is always faster)
+    free = [d.name for d in spec.numeric if d.name != ENERGY_AXIS]
     bounds = {d.name: (d.low, d.high) for d in spec.numeric}
     from .worker import distributions_of
 
@@ -206,6 +209,7 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
     for src in todo:
         structural = {k: src.params[k] for k in ev.categorical if k in src.params}
         design = {k: float(src.params[k]) for k in ev.numeric if k in src.params}
+        budget = design.pop(ENERGY_AXIS, spec.energy_per_lap_mj)
         problem = ev.problem_for(structural)
         warm = None
         art = src.user_attrs.get("artifact")
@@ -218,7 +222,8 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
                 warm = None
         print(f"refining trial {src.number} (lap {src.value:.3f} s) with {free} free ...",
               flush=True)
-        result = problem.refine(design, free=free, bounds=bounds, warm_start=warm)
+        result = problem.refine(design, free=free, bounds=bounds, warm_start=warm,
+                                energy_per_lap_mj=budget)
         stem = folder.solve_stem(src.number, tag="refine")
         js = folder.save_solve(stem, result, {"structural": structural, "spacing": spec.spacing,
                                               "refined_from": src.number})
@@ -235,7 +240,8 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
             user_attrs={"refine": True, "refined_from": src.number, "gradient": result.gradient,
                         "status": result.status, "iterations": result.iterations,
                         "solve_time_s": round(result.solve_time_s, 3),
-                        "artifact": str(js.relative_to(folder.root))},
+                        "artifact": str(js.relative_to(folder.root)),
+                        **{k: v for k, v in result.energy.items() if np.isfinite(v)}},
             system_attrs={"chicane:proposal": "refine", "constraints:violation": 0.0}))
         print(f"  refined: lap {result.lap_time_s:.3f} s ({result.lap_time_s - src.value:+.3f} s)"
               f", {result.status}", flush=True)

@@ -413,6 +413,11 @@ def _whatif(args) -> int:
           f"(1 sigma), P(feasible) {out['p_feasible']:.2f}, "
           f"{out['delta_to_best_s']:+.3f} s vs the best lap solved ({out['best_lap_time_s']:.3f} s"
           f", trial {out.get('best_trial')})")
+    if "energy_trade" in out:
+        print(f"lap time against energy per lap at this design (dT/dE "
+              f"{out['dlap_denergy_s_per_mj']:.4g} s/MJ at its budget): " + ", ".join(
+                  f"{r['energy_per_lap_mj']:.2f} MJ {r['lap_time_s']:.3f} s"
+                  for r in out["energy_trade"]))
     if "solved_lap_time_s" in out:
         print(f"full solve: {out['solved_lap_time_s']:.3f} s; surrogate error "
               f"{out['surrogate_error_s']:+.3f} s")

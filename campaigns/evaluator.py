@@ -8,6 +8,11 @@ QSS guess. Outcomes map to the loop's three: a solved lap, an infeasible design 
 local infeasibility: ``Infeasible`` with the last iterate's lap time and constraint violation),
 or a failed solve (``SolveFailed`` with IPOPT's status). Every solve is written to the campaign
 folder before it is reported.
+
+Energy-limited campaigns (``[evaluator] energy_per_lap_mj`` or the budget as a design axis,
+``[design] energy_per_lap_mj``) build energy-limited problems; the axis is the solve's bound,
+not an NLP parameter, and its gradient is the solve's dT/dE. Every solve's energy goes to the
+trial's user attributes (``energy_per_lap_mj``, ``regenerated_share``, ...).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import numpy as np
 from explore import Infeasible, SolveFailed
 
 from .folder import CampaignFolder
-from .spec import CampaignSpec
+from .spec import ENERGY_AXIS, CampaignSpec
 
 __all__ = ["LapTimeEvaluator", "INFEASIBLE_STATUSES"]
 
@@ -63,8 +68,12 @@ class LapTimeEvaluator:
             return self._problems[key]
         t0 = time.perf_counter()
         vehicle = apply_design(self.base_vehicle, structural) if structural else self.base_vehicle
+        axis = self.spec.energy_axis
+        budget = self.spec.energy_per_lap_mj or (axis.high if axis is not None else None)
         problem = LapTimeProblem(
-            vehicle, self.spec.track_ref, design_variables=self.numeric,
+            vehicle, self.spec.track_ref,
+            design_variables=[n for n in self.numeric if n != ENERGY_AXIS],
+            energy_per_lap_mj=budget,
             spacing=spacing or self.spec.spacing, scheme=self.spec.scheme, tol=self.spec.tol,
             max_iter=self.spec.max_iter, max_wall_time=self.spec.time_limit_s,
             model_options=ModelOptions(reaction_torque=self.spec.reaction_torque,
@@ -97,10 +106,12 @@ class LapTimeEvaluator:
             if meta.get("structural", {}) != structural or abs(
                     meta.get("spacing", -1) - self.spec.spacing) > 1e-12:
                 continue
+            stored = dict(meta["design"])
+            if ENERGY_AXIS in self.numeric:  # the stored solve's budget is its axis value
+                stored[ENERGY_AXIS] = meta.get("energy", {}).get("budget_mj")
             try:
-                ranked.append((float(np.linalg.norm(self._unit(meta["design"]) - u)),
-                               meta["stem"]))
-            except KeyError:
+                ranked.append((float(np.linalg.norm(self._unit(stored) - u)), meta["stem"]))
+            except (KeyError, TypeError):
                 continue
         for _, stem in sorted(ranked)[:5]:
             try:
@@ -121,16 +132,18 @@ class LapTimeEvaluator:
         retried step)."""
         structural = {k: params[k] for k in self.categorical if k in params}
         design = {k: float(params[k]) for k in self.numeric if k in params}
+        budget = design.pop(ENERGY_AXIS, self.spec.energy_per_lap_mj)
         problem = self.problem_for(structural)
         warm = None
         if attempt == 0 and self.warm_start:
-            warm = self.nearest(design, structural)
+            here = dict(design, **({ENERGY_AXIS: budget} if ENERGY_AXIS in self.numeric else {}))
+            warm = self.nearest(here, structural)
             if warm is None and self.spec.coarse_to_fine:
                 coarse = self.problem_for(structural, spacing=2 * self.spec.spacing)
-                warm = coarse.solve(design)
+                warm = coarse.solve(design, energy_per_lap_mj=budget)
                 warm = warm if warm.success else None
         self.stats["warm" if warm is not None else "cold"] += 1
-        result = problem.solve(design, warm_start=warm)
+        result = problem.solve(design, warm_start=warm, energy_per_lap_mj=budget)
         extra = {"structural": structural, "spacing": self.spec.spacing, "attempt": attempt,
                  "warm_started": warm is not None}
         out = {}
@@ -143,14 +156,18 @@ class LapTimeEvaluator:
             out["artifact_sha256"] = self.folder.last_sha256
         out.update(status=result.status, iterations=result.iterations,
                    solve_time_s=round(result.solve_time_s, 3), warm_started=warm is not None,
-                   ipopt_attempts=[dict(a) for a in result.attempts])
+                   ipopt_attempts=[dict(a) for a in result.attempts],
+                   **{k: v for k, v in result.energy.items() if np.isfinite(v)})
         if attrs is not None:
             attrs.update(out)
         if trial is not None:
             for k, v in out.items():
                 trial.set_user_attr(k, v)
         if result.success:
-            return result.lap_time_s, dict(result.gradient)
+            gradient = dict(result.gradient)
+            if ENERGY_AXIS in self.numeric:
+                gradient[ENERGY_AXIS] = result.energy["dlap_denergy_s_per_mj"]
+            return result.lap_time_s, gradient
         if result.status in INFEASIBLE_STATUSES:
             # violation 1.0: a flag, not a measure (the solve result does not carry IPOPT's
             # final primal infeasibility); the value is the last iterate's lap time

@@ -165,3 +165,28 @@ def solution_pngs(result, track, folder: Path) -> list[Path]:
     fig.savefig(out[-1], dpi=100)
     plt.close(fig)
     return out
+
+
+def pareto_png(frame, front, path: Path, *, energy: str = "energy_per_lap_mj",
+               target: str = "lap_time") -> Path:
+    """Lap time against energy per lap: every feasible trial, the non-dominated front, and
+    at each front point its solve's dT/dE as a short tangent (the lap one more MJ buys)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    feas = frame[frame["feasible"] & frame[energy].notna()]
+    ax.plot(feas[energy], feas[target], "o", color="0.7", ms=4, label="feasible trials")
+    ax.plot(front[energy], front[target], "o-", color="tab:blue", ms=5, label="front")
+    slope = "dlap_denergy_s_per_mj"
+    if slope in front:
+        span = 0.04 * max(float(feas[energy].max() - feas[energy].min()), 1e-3)
+        for e, t, k in zip(front[energy], front[target], front[slope], strict=True):
+            if np.isfinite(k):
+                ax.plot([e - span, e + span], [t - k * span, t + k * span], color="tab:red",
+                        lw=1.2)
+        ax.plot([], [], color="tab:red", lw=1.2, label="dT/dE of the solve")
+    ax.set(xlabel="energy per lap [MJ]", ylabel="lap time [s]",
+           title="lap time against energy per lap")
+    ax.legend()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

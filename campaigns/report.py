@@ -120,7 +120,7 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     import surrogates as S  # noqa: N812
     from fullmodel import load_vehicle
     from fullmodel.track import load_track
-    from fullmodel.vehicle import CATALOGUE, apply_design
+    from fullmodel.vehicle import apply_design
     from fullmodel.vehicle.design import design_values
 
     from .figures import solution_pngs
@@ -162,13 +162,15 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
 
     # -- best vs preset
     preset_vehicle = apply_design(load_vehicle(spec.vehicle_ref), spec.fixed)
-    preset_vals = design_values(preset_vehicle, [n for n in names])
+    from .spec import ENERGY_AXIS
+
+    preset_vals = design_values(preset_vehicle, [n for n in names if n != ENERGY_AXIS])
     rows = []
     for n in names:
-        var = CATALOGUE[n]
+        symbol, unit = _symbol_unit(n)
         pv, bv = preset_vals.get(n), best_row[n]
         change = (bv - pv) if isinstance(bv, float) and isinstance(pv, float) else ""
-        rows.append((n, var.symbol, var.unit, pv, bv, change))
+        rows.append((n, symbol, unit, pv, bv, change))
     preset_lap = _preset_lap(folder, preset_vals) if solve_preset else None
     rows.append(("lap time", "t_f", "s", preset_lap if preset_lap is not None else np.nan,
                  float(best_row[TARGET]),
@@ -192,6 +194,10 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     fig.savefig(out / "convergence.png", dpi=100)
     plt.close(fig)
     parts += ["<h2>Convergence</h2>", '<img src="convergence.png">']
+
+    # -- energy
+    if "energy_per_lap_mj" in frame:
+        parts += _energy_section(spec, frame, out)
 
     # -- fidelities
     from .fidelity import fidelity_summary
@@ -305,7 +311,7 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
                 means.append(model.predict_unit(U)[0].mean())
             x = model.box.from_unit(np.tile(grid[:, None], (1, model.box.dim)))[:, j]
             ax.plot(x, means)
-            ax.set(xlabel=f"{n} [{CATALOGUE[n].unit}]", ylabel="lap time [s]")
+            ax.set(xlabel=f"{n} [{_symbol_unit(n)[1]}]", ylabel="lap time [s]")
         fig.suptitle("partial dependence (surrogate, averaged over the box)")
         fig.savefig(out / "partial_dependence.png", dpi=100)
         plt.close(fig)
@@ -323,7 +329,8 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
 
     parts.append("<h2>All trials</h2>")
     cols = ["trial", "outcome", "proposal", TARGET] + names + [
-        c for c in ("status", "iterations", "solve_time_s") if c in frame.columns]
+        c for c in ("energy_per_lap_mj", "regenerated_share", "status", "iterations",
+                    "solve_time_s") if c in frame.columns]
     parts.append(_table(frame[cols]))
     style = ("<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
              "table.t{border-collapse:collapse}table.t td,table.t th{padding:2px 8px;"
@@ -333,6 +340,50 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     page.write_text(f"<html><head><meta charset='utf-8'><title>{html.escape(spec.name)}</title>"
                     f"{style}</head><body>{''.join(parts)}</body></html>")
     return page
+
+
+def _symbol_unit(name: str) -> tuple[str, str]:
+    """Symbol and unit of a design column (a catalogue variable or the energy axis)."""
+    from fullmodel.vehicle import CATALOGUE
+
+    from .spec import ENERGY_AXIS
+
+    if name == ENERGY_AXIS:
+        return "E_lap", "MJ"
+    var = CATALOGUE[name]
+    return var.symbol, var.unit
+
+
+def _energy_section(spec, frame, out: Path) -> list[str]:
+    """Energy per lap of the solves: for an energy-limited campaign the front of lap time
+    against energy (every non-dominated trial with its solve's dT/dE), else a line on the
+    best design's energy."""
+    from .figures import pareto_png
+    from .table import pareto_front
+
+    feas = frame[frame["feasible"] & frame["energy_per_lap_mj"].notna()]
+    if feas.empty:
+        return []
+    best = feas.sort_values(TARGET).iloc[0]
+    parts = ["<h2>Energy per lap</h2>",
+             f"<p>Best lap: {best['energy_per_lap_mj']:.3f} MJ per lap"
+             + (f", {100 * best['regenerated_share']:.1f}% of it given back by regeneration"
+                if "regenerated_share" in best and np.isfinite(best["regenerated_share"])
+                else "") + ".</p>"]
+    if not spec.energy_limited:
+        parts.append("<p>Laps without an energy bound: where the car is grip-limited with "
+                     "power to spare the fastest lap's energy is not unique, so compare designs "
+                     "on energy with an energy-limited campaign.</p>")
+        return parts
+    front = pareto_front(frame)
+    pareto_png(frame, front, out / "pareto.png")
+    cols = [c for c in ("trial", "energy_per_lap_mj", TARGET, "dlap_denergy_s_per_mj",
+                        "budget_mj", "regenerated_share") if c in front]
+    parts += [f"<p>{len(front)} of {len(feas)} feasible trials are on the front: none of the "
+              "others is faster for as little energy. dT/dE is each solve's own slope, the "
+              "lap one more MJ per lap would buy at that design.</p>",
+              '<img src="pareto.png">', _table(front[cols])]
+    return parts
 
 
 def _preset_lap(folder: CampaignFolder, preset_vals: dict) -> float | None:

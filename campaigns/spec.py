@@ -35,6 +35,9 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     reaction_torque = "physical"       # "paper-eq35": the paper's printed force points
     brakes = "physical"                # "ideal": the earlier brake-by-wire wheel torques
     control_rate_weight = 5e-3         # smoothing of the controls (fullmodel.laptime)
+    energy_per_lap_mj = 6.5            # bound on the energy per lap [MJ] (default: none);
+                                       # or the budget as a design axis:
+                                       # [design] energy_per_lap_mj = [5.0, 7.5]
 
     [sampler]
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
@@ -75,7 +78,11 @@ from fullmodel.errors import close_matches_hint
 
 from .errors import CampaignError
 
-__all__ = ["CampaignSpec", "DesignRange", "load_spec", "preset_specs", "PRESET_DIR"]
+__all__ = ["CampaignSpec", "DesignRange", "load_spec", "preset_specs", "PRESET_DIR", "ENERGY_AXIS"]
+
+# the energy budget per lap [MJ] as a design axis: not a vehicle parameter but a bound of the
+# lap (fullmodel.laptime); its gradient is dT/dE of the energy-limited solve
+ENERGY_AXIS = "energy_per_lap_mj"
 
 PRESET_DIR = Path(__file__).with_name("presets")
 
@@ -86,7 +93,8 @@ _SECTIONS = {
     "track": {"name", "file"},
     "budget": {"solves", "hours"},
     "evaluator": {"spacing", "scheme", "tol", "time_limit_s", "coarse_to_fine", "max_iter",
-                  "lease_s", "warm_start", "reaction_torque", "brakes", "control_rate_weight"},
+                  "lease_s", "warm_start", "reaction_torque", "brakes", "control_rate_weight",
+                  "energy_per_lap_mj"},
     "sampler": {"name", "seed", "n_startup", "grid_mode", "fidelities"},
     "surrogate": {"n_members", "hidden", "n_layers", "weight_decay"},
     "refine": {"top"},
@@ -162,6 +170,16 @@ class CampaignSpec:
     grid_mode: str = "product"
     description: str = ""
     fidelities: tuple = ("full",)
+    energy_per_lap_mj: float | None = None
+
+    @property
+    def energy_axis(self) -> DesignRange | None:
+        """The energy budget as a design axis (``[design] energy_per_lap_mj``), or None."""
+        return next((d for d in self.design if d.name == ENERGY_AXIS), None)
+
+    @property
+    def energy_limited(self) -> bool:
+        return self.energy_per_lap_mj is not None or self.energy_axis is not None
 
     @property
     def cheap_fidelity(self) -> str | None:
@@ -189,6 +207,8 @@ class CampaignSpec:
             keep.pop(k)
         if tuple(keep["fidelities"]) == ("full",):  # campaigns from before the field
             keep.pop("fidelities")
+        if keep["energy_per_lap_mj"] is None:  # ... and before energy-limited laps
+            keep.pop("energy_per_lap_mj")
         return hashlib.sha256(json.dumps(keep, sort_keys=True, default=str).encode()).hexdigest()
 
     def grid_points(self) -> list[dict]:
@@ -231,6 +251,14 @@ def _design_range(path, name, spec) -> DesignRange:
     from fullmodel.vehicle import CATALOGUE
 
     where = f"design.{name}"
+    if name == ENERGY_AXIS:
+        if not (isinstance(spec, list) and len(spec) == 2):
+            raise _err(path, where, f"expected [low, high] in MJ per lap, got {spec!r}")
+        low = _num(path, where + ".low", spec[0], positive=True)
+        high = _num(path, where + ".high", spec[1], positive=True)
+        if not low < high:
+            raise _err(path, where, f"`low < high` must hold, but got low={low:g}, high={high:g}")
+        return DesignRange(name, low, high, "linear")
     if name not in CATALOGUE:
         raise _err(path, where, f"unknown design variable; {close_matches_hint(name, CATALOGUE)}")
     var = CATALOGUE[name]
@@ -401,6 +429,15 @@ def load_spec(path, base=None) -> CampaignSpec:
     from fullmodel.laptime import CONTROL_RATE_WEIGHT
 
     fidelities = _fidelities(path, smp.get("fidelities", ["full"]), sampler, design)
+    energy = ev.get("energy_per_lap_mj")
+    if energy is not None:
+        energy = _num(path, "evaluator.energy_per_lap_mj", energy, positive=True)
+        if any(d.name == ENERGY_AXIS for d in design):
+            raise _err(path, "evaluator.energy_per_lap_mj", "the energy budget is also a design "
+                       "axis ([design] energy_per_lap_mj); give one of the two")
+    if any(d.name == ENERGY_AXIS for d in design) and fidelities != ("full",):
+        raise _err(path, "sampler.fidelities", "an energy axis needs fidelities = ['full'] "
+                   "(the cheap fidelities know no energy bound)")
     model_choices = {}
     for key, choices in (("reaction_torque", REACTION_TORQUE), ("brakes", BRAKE_MODELS)):
         value = ev.get(key, choices[0])
@@ -432,6 +469,7 @@ def load_spec(path, base=None) -> CampaignSpec:
                       positive=True), grid={k: list(v) for k, v in grid.items()},
         grid_mode=grid_mode,
         description=str(data.get("description", "")), fidelities=fidelities,
+        energy_per_lap_mj=energy,
     )
 
 

@@ -8,9 +8,12 @@ from optuna.trial import TrialState
 
 from surrogates import gradient_column
 
-__all__ = ["trials_frame", "surrogate_box", "training_frame", "TARGET"]
+__all__ = ["trials_frame", "surrogate_box", "training_frame", "pareto_front", "TARGET",
+           "ENERGY_COLUMNS"]
 
 TARGET = "lap_time"
+ENERGY_COLUMNS = ("energy_per_lap_mj", "regenerated_share", "losses_mj", "budget_mj",
+                  "dlap_denergy_s_per_mj")
 
 
 def trials_frame(study, spec) -> pd.DataFrame:
@@ -43,10 +46,29 @@ def trials_frame(study, spec) -> pd.DataFrame:
                   "resolve_of"):
             if k in t.user_attrs:
                 row[k.replace("chicane:", "")] = t.user_attrs[k]
+        for k in ENERGY_COLUMNS:  # every solve's energy (fullmodel.energy)
+            if k in t.user_attrs:
+                row[k] = t.user_attrs[k]
         for n, g in (t.user_attrs.get("gradient") or {}).items():
             row[gradient_column(TARGET, n)] = g
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def pareto_front(frame: pd.DataFrame, energy: str = "energy_per_lap_mj") -> pd.DataFrame:
+    """The feasible trials no other feasible trial beats in both lap time and energy per lap
+    (less or equal in both, less in one), by increasing energy: along it the lap time falls
+    strictly. Trials without an energy (solved before it was reported) are left out."""
+    if energy not in frame or frame.empty:
+        return frame.iloc[0:0]
+    rows = frame[frame["feasible"] & frame[energy].notna() & frame[TARGET].notna()]
+    rows = rows.sort_values([energy, TARGET])
+    keep, best = [], np.inf
+    for idx, lap in zip(rows.index, rows[TARGET], strict=True):
+        if lap < best:  # faster than every trial that uses no more energy
+            keep.append(idx)
+            best = lap
+    return rows.loc[keep]
 
 
 def surrogate_box(spec):

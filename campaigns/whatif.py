@@ -3,6 +3,9 @@
 ``whatif(DIR, gear_ratio=8.5)`` starts from the campaign's best design, applies the given
 values and returns the predicted lap time, its standard deviation, the probability that the
 design solves and is feasible, and the difference to the best design's predicted lap time.
+In a campaign with the energy budget as a design axis it also answers "how much lap for how
+much energy" at that design: the predicted lap at five budgets across the axis and the
+surrogate's dT/dE at the design's own budget.
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ def whatif(root, **values) -> dict:
                   [float(best[n]) for n in model.box.names]])
     mean, std, p = model.predict(X)
     chosen = meta.get("model", "deep-ensemble")
+    reg = None
     if chosen != "deep-ensemble":  # cross-validation chose another kind: ask it (needs torch)
         import surrogates as S  # noqa: N812
 
@@ -81,6 +85,21 @@ def whatif(root, **values) -> dict:
            "delta_to_predicted_best_s": float(mean[0] - mean[1]),
            "surrogate": chosen,
            "surrogate_cv": meta.get("chosen_cv", meta.get("cv", {}))}
+    from .spec import ENERGY_AXIS
+
+    if ENERGY_AXIS in model.box.names:
+        j = model.box.names.index(ENERGY_AXIS)
+        axis = model.box.variables[j]
+        here = float(design[ENERGY_AXIS])
+        step = 0.01 * (axis.high - axis.low)
+        budgets = list(np.linspace(axis.low, axis.high, 5)) + [
+            max(here - step, axis.low), min(here + step, axis.high)]
+        E = np.tile(X[0], (len(budgets), 1))
+        E[:, j] = budgets
+        laps = reg.predict(E)[0] if reg is not None else model.predict(E)[0]
+        out["energy_trade"] = [{"energy_per_lap_mj": float(b), "lap_time_s": float(t)}
+                               for b, t in zip(budgets[:5], laps[:5], strict=True)]
+        out["dlap_denergy_s_per_mj"] = float((laps[6] - laps[5]) / (budgets[6] - budgets[5]))
     warning = usability_warning(out["surrogate_cv"])
     if warning:
         out["warning"] = warning

@@ -22,7 +22,8 @@ as much at its own rated point: the usual scaling of efficiency maps in vehicle 
 the defaults (:class:`LossModel`) give the motor 93% at its rated point and 94% at half torque
 and base speed (the inverter another 98%), in the range of permanent-magnet traction motors. The
 inverter then loses ``1 - inverter_efficiency`` of the electrical power that passes through it
-either way (smooth |P|, so the NLP sees a differentiable expression), and the battery power is
+either way (|P| rounded over :data:`INVERTER_SMOOTHING_W`, so the NLP sees a differentiable
+expression), and the battery power is
 
     P_batt = sum_i P_elec,i + (1 - eta_inv) |sum_i P_elec,i|:
 
@@ -61,6 +62,13 @@ ENERGY_FIELDS = (
     "mechanical_regen_mj",
     "losses_mj",
 )
+
+
+# width of the inverter loss's smooth |P| [W]. An energy-limited lap coasts, at zero power,
+# exactly where |P| has its kink: with 1 W the kink stayed a kink to IPOPT and the dual
+# infeasibility stalled at 6e-5 for hundreds of iterations (chicane-short, 1.3 MJ); 2 kW,
+# about 1% of the motors' power, rounds it for (1 - eta) x 2 kW = 40 W of loss at zero power
+INVERTER_SMOOTHING_W = 2000.0
 
 
 class EnergyError(ChicaneError, ValueError):
@@ -115,5 +123,5 @@ def battery_power(mechanical, torques, speeds_rpm, powers_kw, base_speeds_rpm, l
             motor_losses(torques[i], speeds_rpm[i], powers_kw[i], base_speeds_rpm[i], losses)
         )
     electrical = mechanical + motor
-    inverter = (1.0 - losses.inverter_efficiency) * _smooth_abs(electrical, 1.0)
+    inverter = (1.0 - losses.inverter_efficiency) * _smooth_abs(electrical, INVERTER_SMOOTHING_W)
     return electrical + inverter, motor + inverter

@@ -149,7 +149,7 @@ def test_energy_balance_of_a_solved_lap(limited, car, skidpad):
             + lm.windage_share * pmax * (w / wb) ** 3
         )
     electrical = mech + losses
-    battery = electrical + (1 - lm.inverter_efficiency) * np.sqrt(electrical**2 + 1.0)
+    battery = electrical + (1 - lm.inverter_efficiency) * np.sqrt(electrical**2 + 2000.0**2)
     per_m = battery / _sdot(traj, skidpad)
     h = np.diff(np.append(traj.s, skidpad.length))
     rate = np.append(per_m, per_m[0])
