@@ -26,7 +26,8 @@ def test_energy_axis_and_budget_load(tmp_path):
     spec = load_spec(write(tmp_path, campaign_spec(design=AXIS)))
     assert spec.energy_axis.low == 1.2 and spec.energy_axis.high == 1.6
     assert spec.energy_limited and spec.energy_per_lap_mj is None
-    fixed = load_spec(write(tmp_path, campaign_spec(evaluator={"energy_per_lap_mj": 1.4}), "f.toml"))
+    fixed = load_spec(
+        write(tmp_path, campaign_spec(evaluator={"energy_per_lap_mj": 1.4}), "f.toml"))
     assert fixed.energy_per_lap_mj == 1.4 and fixed.energy_axis is None
     free = load_spec(write(tmp_path, campaign_spec(), "g.toml"))
     assert not free.energy_limited
