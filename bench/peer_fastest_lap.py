@@ -77,8 +77,11 @@ BASE = dict(
     pedal_smoothing=1e-3,
 )
 # the peer's energy-limited lap: 24 MJ of engine work per lap, throttle weight 8e-4 (not
-# 20 x 8e-4) and its throttle smoothing 1e-2 (``smooth_throttle_coeff``; 1e-5 in the free lap)
-ENERGY = BASE | dict(energy=24.0, weights={"steer": 50.0, "pedal": 8e-4})
+# 20 x 8e-4) and its throttle smoothing ``smooth_throttle_coeff`` 1e-2 (1e-5 in the free lap).
+# That coefficient is the square of the width (its smooth_pos(x, eps2) = (x + sqrt(x^2 +
+# eps2)) / 2), so chicane's pedal_smoothing 0.1 is the peer's: a coasting car at zero pedal
+# still draws 5% throttle, 37 kW, which the energy bound then pays for
+ENERGY = BASE | dict(energy=24.0, weights={"steer": 50.0, "pedal": 8e-4}, pedal_smoothing=0.1)
 STEP2 = BASE | dict(suspension="f1")
 STEP3 = STEP2 | dict(scheme="hermite-simpson", nodes=None, spacing=10.0)
 STEP4 = STEP3 | dict(weights=None, control_rate_weight=CONTROL_RATE_WEIGHT)
@@ -103,9 +106,12 @@ RUNS = {
         "5: the physical drag moment (chicane's model of this car)",
         STEP4 | dict(drag_moment="physical"),
     ),
-    "E1": ("E1: 1 with the engine energy per lap <= 24 MJ (peer: 79.734 s)", ENERGY),
-    "E1a": ("E1 with the peer's throttle smoothing 1e-2", ENERGY | dict(pedal_smoothing=1e-2)),
-    "E2": ("E2: 2 (realistic suspension) with <= 24 MJ", ENERGY | dict(suspension="f1")),
+    "E1": ("E1: 1 with the engine energy per lap <= 24 MJ, the peer's throttle smoothing "
+           "(peer: 79.734 s)", ENERGY),
+    "E1a": ("E1 with a throttle smoothing 10x narrower (1e-2)",
+            ENERGY | dict(pedal_smoothing=1e-2)),
+    "E1b": ("E1 with step 1's throttle smoothing (1e-3)", ENERGY | dict(pedal_smoothing=1e-3)),
+    "E2": ("E2: E1 with a realistic F1 suspension", ENERGY | dict(suspension="f1")),
 }
 
 

@@ -237,7 +237,10 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
             params[n] = float(min(max(result.design[n], lo), hi))
         study.add_trial(optuna.trial.create_trial(
             params=params, distributions={k: dists[k] for k in params}, value=result.lap_time_s,
-            user_attrs={"refine": True, "refined_from": src.number, "gradient": result.gradient,
+            user_attrs={"refine": True, "refined_from": src.number,
+                        "gradient": dict(result.gradient) | (
+                            {ENERGY_AXIS: result.energy["dlap_denergy_s_per_mj"]}
+                            if ENERGY_AXIS in params else {}),
                         "status": result.status, "iterations": result.iterations,
                         "solve_time_s": round(result.solve_time_s, 3),
                         "artifact": str(js.relative_to(folder.root)),
@@ -366,7 +369,9 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
         "best_design": best, "best_lap_time_s": float(best_row[TARGET]),
         "best_trial": int(best_row["trial"]), "choices": choices_of(spec),
         "cv": validation if chosen == "deep-ensemble" else scores.get("deep-ensemble", {}),
-        "model": chosen, "chosen_cv": validation, "campaign": spec.name})
+        "model": chosen, "chosen_cv": validation, "campaign": spec.name,
+        **{f"best_{k}": float(best_row[k]) for k in ("energy_per_lap_mj", "regenerated_share")
+           if k in best_row and np.isfinite(best_row[k])}})
     (out / "cv.json").write_text(json.dumps(validation, indent=2))
     if scores:
         print("surrogates (cross-validated R2): " + ", ".join(

@@ -413,6 +413,10 @@ def _whatif(args) -> int:
           f"(1 sigma), P(feasible) {out['p_feasible']:.2f}, "
           f"{out['delta_to_best_s']:+.3f} s vs the best lap solved ({out['best_lap_time_s']:.3f} s"
           f", trial {out.get('best_trial')})")
+    if "best_energy_per_lap_mj" in out:
+        print(f"the best lap solved used {out['best_energy_per_lap_mj']:.3f} MJ per lap"
+              + (f" ({100 * out['best_regenerated_share']:.1f}% regenerated)"
+                 if "best_regenerated_share" in out else ""))
     if "energy_trade" in out:
         print(f"lap time against energy per lap at this design (dT/dE "
               f"{out['dlap_denergy_s_per_mj']:.4g} s/MJ at its budget): " + ", ".join(

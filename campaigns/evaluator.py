@@ -10,7 +10,7 @@ or a failed solve (``SolveFailed`` with IPOPT's status). Every solve is written 
 folder before it is reported.
 
 Energy-limited campaigns (``[evaluator] energy_per_lap_mj`` or the budget as a design axis,
-``[design] energy_per_lap_mj``) build energy-limited problems; the axis is the solve's bound,
+``[design] energy_budget_mj``) build energy-limited problems; the axis is the solve's bound,
 not an NLP parameter, and its gradient is the solve's dT/dE. Every solve's energy goes to the
 trial's user attributes (``energy_per_lap_mj``, ``regenerated_share``, ...).
 """

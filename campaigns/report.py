@@ -165,6 +165,8 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     from .spec import ENERGY_AXIS
 
     preset_vals = design_values(preset_vehicle, [n for n in names if n != ENERGY_AXIS])
+    if spec.energy_axis is not None:  # the preset on the most energy the campaign allows
+        preset_vals[ENERGY_AXIS] = spec.energy_axis.high
     rows = []
     for n in names:
         symbol, unit = _symbol_unit(n)
@@ -399,7 +401,11 @@ def _preset_lap(folder: CampaignFolder, preset_vals: dict) -> float | None:
     structural = {k: params[k] for k in ev.categorical if k in params}
     design = {k: float(params[k]) for k in ev.numeric if k in params}
     problem = ev.problem_for(structural)
-    result = problem.solve(design, warm_start=ev.nearest(design, structural))
+    warm = ev.nearest(design, structural)
+    from .spec import ENERGY_AXIS
+
+    budget = design.pop(ENERGY_AXIS, folder.spec.energy_per_lap_mj)
+    result = problem.solve(design, warm_start=warm, energy_per_lap_mj=budget)
     folder.save_solve(stem, result, {"structural": structural, "spacing": folder.spec.spacing,
                                      "preset": True})
     return result.lap_time_s if result.success else None

@@ -37,7 +37,7 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     control_rate_weight = 5e-3         # smoothing of the controls (fullmodel.laptime)
     energy_per_lap_mj = 6.5            # bound on the energy per lap [MJ] (default: none);
                                        # or the budget as a design axis:
-                                       # [design] energy_per_lap_mj = [5.0, 7.5]
+                                       # [design] energy_budget_mj = [5.0, 7.5]
 
     [sampler]
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
@@ -82,7 +82,7 @@ __all__ = ["CampaignSpec", "DesignRange", "load_spec", "preset_specs", "PRESET_D
 
 # the energy budget per lap [MJ] as a design axis: not a vehicle parameter but a bound of the
 # lap (fullmodel.laptime); its gradient is dT/dE of the energy-limited solve
-ENERGY_AXIS = "energy_per_lap_mj"
+ENERGY_AXIS = "energy_budget_mj"
 
 PRESET_DIR = Path(__file__).with_name("presets")
 
@@ -174,7 +174,7 @@ class CampaignSpec:
 
     @property
     def energy_axis(self) -> DesignRange | None:
-        """The energy budget as a design axis (``[design] energy_per_lap_mj``), or None."""
+        """The energy budget as a design axis (``[design] energy_budget_mj``), or None."""
         return next((d for d in self.design if d.name == ENERGY_AXIS), None)
 
     @property
@@ -434,7 +434,7 @@ def load_spec(path, base=None) -> CampaignSpec:
         energy = _num(path, "evaluator.energy_per_lap_mj", energy, positive=True)
         if any(d.name == ENERGY_AXIS for d in design):
             raise _err(path, "evaluator.energy_per_lap_mj", "the energy budget is also a design "
-                       "axis ([design] energy_per_lap_mj); give one of the two")
+                       "axis ([design] energy_budget_mj); give one of the two")
     if any(d.name == ENERGY_AXIS for d in design) and fidelities != ("full",):
         raise _err(path, "sampler.fidelities", "an energy axis needs fidelities = ['full'] "
                    "(the cheap fidelities know no energy bound)")

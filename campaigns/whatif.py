@@ -83,6 +83,9 @@ def whatif(root, **values) -> dict:
            "delta_to_best_s": float(mean[0]) - best_solved,
            # against the surrogate's own prediction at the best design (cancels its bias there)
            "delta_to_predicted_best_s": float(mean[0] - mean[1]),
+           # the best solve's own energy (the surrogate learns the lap, not the energy)
+           **{k: meta[k] for k in ("best_energy_per_lap_mj", "best_regenerated_share")
+              if k in meta},
            "surrogate": chosen,
            "surrogate_cv": meta.get("chosen_cv", meta.get("cv", {}))}
     from .spec import ENERGY_AXIS

@@ -36,6 +36,12 @@ Formulation (sections II and IV of the paper, with the choices of OCP_NOTES):
   ride height in a corner sits in each node's algebraic residual and not in the defects
   (initial infeasibility on Monza 115 -> 7 scaled units; Monza solved cold in 70 iterations
   where the explicit model's accelerations left IPOPT crawling at the wall-time limit);
+* energy (:mod:`fullmodel.energy`): every solve reports its energy per lap by the scheme's own
+  quadrature; an energy-limited lap (``energy_per_lap_mj``) adds the energy drawn since the
+  start as one more state, E_0 = 0 and E_N <= budget (closed tracks too: it is not periodic),
+  its defects the lap time's quadrature of the energy rate. The coupling is banded, not one
+  constraint over every node, and the bound's sensitivity is dT/dE; a free problem has no
+  energy state at all, so its NLP is the one it always was;
 * closed tracks: periodic states; open tracks: a given start state;
 * scaling: every variable as x = x_ref + scale * xi with nominal references and scales, every
   defect by its state's scale, path constraints normalised;
@@ -247,7 +253,10 @@ class LapTimeProblem:
     ``arc_length_weights`` (fastest-lap's control regularisation, weight per control of the
     integral of (du/ds)^2 ds: :meth:`_arc_length_penalty`; ``{"steer": 50, "pedal": 0.016}``
     are the peer's for its F1 lap; it adds to ``control_rate_weight``'s term and is part of
-    ``objective``, not of ``lap_time_s``).
+    ``objective``, not of ``lap_time_s``), ``energy_per_lap_mj`` (a bound on the energy per lap
+    [MJ]: the energy state, module docstring; each solve may move it), ``losses``
+    (:class:`~fullmodel.energy.LossModel`, the motor and inverter losses of the battery's
+    energy).
 
     An engine car (:class:`~fullmodel.vehicle.EnginePowertrain`) has the model's engine
     controls (:attr:`~fullmodel.model.VehicleModel.control_names`): the throttle in [0, 1] (its
@@ -1385,10 +1394,12 @@ class LapTimeProblem:
         )
         spans = np.array([CATALOGUE[n].high - CATALOGUE[n].low for n in self.design_variables])
         distance = float(np.max(np.abs(p - old_p) / spans)) if len(spans) else 0.0
+        moved_budget = False
         if budget is not None and warm_start is not None:
             # a budget change counts as a design change of its share of the budget
             old_budget = (warm_start.energy or {}).get("budget_mj", budget)
             distance = max(distance, abs(budget - old_budget) / budget)
+            moved_budget = abs(budget - old_budget) > 1e-9 * budget
         start = "qss"
         if same_mesh and distance <= self.WARM_FAR:
             start = "warm"
@@ -1397,7 +1408,15 @@ class LapTimeProblem:
             # iterations on Catalunya and Norisring for 2%), at 1e-4 for a larger one (from
             # 1e-8 such starts ran into the iteration cap on Norisring)
             mu0 = self.options["warm_mu_init"] if distance <= self.WARM_NEAR else 1e-4
-            solver, layout = self._solver_for(free, warm=mu0, cap=self._warm_cap())
+            cap = self._warm_cap()
+            if moved_budget:
+                # a new budget moves the lift-and-coast points all round the lap (an
+                # active-set change at many nodes): from 1e-8 and 1e-6 a 2% change ran past
+                # 15-20 iterations, from 1e-4 it took 22 where a cold solve takes 33-42
+                # (Norisring): restart at 1e-4 and let it run as long as a cold solve
+                mu0 = 1e-4
+                cap = max(cap, int(np.median(self._cold_iterations or [cap])))
+            solver, layout = self._solver_for(free, warm=mu0, cap=cap)
             w0 = raw["x"].copy()
             w0[len(w0) - len(free) :] = [p[self.design_variables.index(f)] for f in free]
             duals = dict(lam_x0=raw["lam_x"], lam_g0=raw["lam_g"])

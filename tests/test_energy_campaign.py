@@ -38,11 +38,11 @@ def test_energy_axis_and_budget_load(tmp_path):
 
 @pytest.mark.parametrize("kwargs, message", [
     (dict(design={"gear_ratio": [6.0, 10.0], ENERGY_AXIS: [0.0, 1.0]}),
-     "design.energy_per_lap_mj.low: expected a finite number > 0, got 0.0"),
+     "design.energy_budget_mj.low: expected a finite number > 0, got 0.0"),
     (dict(design={"gear_ratio": [6.0, 10.0], ENERGY_AXIS: [2.0, 1.0]}),
-     "design.energy_per_lap_mj: `low < high` must hold, but got low=2, high=1"),
+     "design.energy_budget_mj: `low < high` must hold, but got low=2, high=1"),
     (dict(design={"gear_ratio": [6.0, 10.0], ENERGY_AXIS: 3.0}),
-     "design.energy_per_lap_mj: expected [low, high] in MJ per lap, got 3.0"),
+     "design.energy_budget_mj: expected [low, high] in MJ per lap, got 3.0"),
     (dict(evaluator={"energy_per_lap_mj": -1.0}),
      "evaluator.energy_per_lap_mj: expected a finite number > 0, got -1.0"),
     (dict(design=AXIS, evaluator={"energy_per_lap_mj": 1.4}),
@@ -99,15 +99,18 @@ def test_pareto_front_of_random_trials():
 @pytest.mark.slow
 def test_energy_axis_campaign_front_report_and_whatif(tmp_path):
     """A real campaign with the energy budget as a design axis (the short track, coarse mesh,
-    6 solves): every trial carries its energy and dT/dE as the axis's gradient, the front is
-    non-dominated and monotone, the report draws it, the what-if trades lap for energy."""
+    6 solves, the budget the only axis): every trial carries its energy and dT/dE as the
+    axis's gradient, the front is non-dominated and monotone, the report draws it, the
+    what-if trades lap for energy."""
     from campaigns.campaign import run_campaign
     from campaigns.table import trials_frame
     from campaigns.whatif import whatif
 
+    # the budget alone (with a design variable beside it the random designs' spread hides
+    # the trade: one trial can beat all others in both); no refinement (more energy is faster)
     path = write(tmp_path, campaign_spec(
-        "energy", solves=6, design=AXIS, sampler="random", seed=2,
-        evaluator={"time_limit_s": 300}))
+        "energy", solves=6, design={ENERGY_AXIS: [1.2, 1.6]}, sampler="random", seed=2,
+        evaluator={"time_limit_s": 300}, refine_top=0))
     folder = run_campaign(path, root=tmp_path / "run", workers=1, report=True)
     from campaigns.campaign import load_study
 
@@ -117,7 +120,9 @@ def test_energy_axis_campaign_front_report_and_whatif(tmp_path):
     assert len(solved) >= 5, frame[["trial", "outcome"]]
     # the bound is met (the solve's energy state ends on its budget, 1e-4 MJ) or not active
     assert (solved["energy_per_lap_mj"] <= solved[ENERGY_AXIS] + 1e-4).all()
-    assert (solved["dlap_denergy_s_per_mj"] <= 1e-9).all()
+    # more energy never costs time; an inactive bound's slope is 0 up to the interior point's
+    # residual (measured up to 1e-5 s/MJ where active ones are -0.005 to -0.2)
+    assert (solved["dlap_denergy_s_per_mj"] <= 1e-4).all()
     grads = [t.user_attrs["gradient"] for t in study.trials if "gradient" in t.user_attrs]
     assert all(ENERGY_AXIS in g for g in grads)
     front = pareto_front(frame)
@@ -127,3 +132,5 @@ def test_energy_axis_campaign_front_report_and_whatif(tmp_path):
     assert "pareto.png" in page and (folder.root / "report" / "pareto.png").is_file()
     out = whatif(folder.root, **{ENERGY_AXIS: "1.3"})
     assert len(out["energy_trade"]) == 5 and np.isfinite(out["dlap_denergy_s_per_mj"])
+    best = solved.sort_values(TARGET).iloc[0]
+    assert out["best_energy_per_lap_mj"] == pytest.approx(best["energy_per_lap_mj"])
