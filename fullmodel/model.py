@@ -143,8 +143,10 @@ class ModelOptions:
     the limebeer-2014-f1 lap on Catalunya brakes with the throttle open at 7-19 nodes, in
     node-to-node alternation that chicane's time-rate smoothing does not remove);
     pedal_smoothing: width of the single pedal's smooth positive and negative parts (1e-3: at
-    fastest-lap's 1e-5, its ``smooth_throttle_coeff``, the same lap ran into IPOPT's 1500
-    iterations; 1e-3 took 128, 1e-2 took 290 and cost 0.1 s of lap).
+    1e-5 the limebeer-2014-f1 lap ran into IPOPT's 1500 iterations; 1e-3 took 128, 1e-2 took
+    290 and cost 0.1 s of lap). fastest-lap's ``smooth_throttle_coeff`` is the square of this
+    width (its smooth_pos(x, eps2) = (x + sqrt(x^2 + eps2)) / 2): its 1e-5 is 3.2e-3 here, the
+    1e-2 of its energy-limited lap 0.1 (a car at zero pedal then draws 5% throttle).
     """
 
     slip_speed_floor: float = 0.5
