@@ -75,6 +75,7 @@ BASE = dict(
     wheel_inertia=None,
     energy=None,
     pedal_smoothing=1e-3,
+    brake_pedal_smoothing=None,
 )
 # the peer's energy-limited lap: 24 MJ of engine work per lap, throttle weight 8e-4 (not
 # 20 x 8e-4) and its throttle smoothing ``smooth_throttle_coeff`` 1e-2 (1e-5 in the free lap).
@@ -111,6 +112,9 @@ RUNS = {
     "E1a": ("E1 with a throttle smoothing 10x narrower (1e-2)",
             ENERGY | dict(pedal_smoothing=1e-2)),
     "E1b": ("E1 with step 1's throttle smoothing (1e-3)", ENERGY | dict(pedal_smoothing=1e-3)),
+    # the peer widens the rear axle's smoothing only: its front brakes keep 1e-5 (3.2e-3 wide)
+    "E1c": ("E1 with the brake part smoothed as the peer's front brakes (3.2e-3)",
+            ENERGY | dict(brake_pedal_smoothing=1e-5**0.5)),
     "E2": ("E2: E1 with a realistic F1 suspension", ENERGY | dict(suspension="f1")),
 }
 
@@ -144,7 +148,8 @@ def solve(name: str, cfg: dict, track) -> dict:
         track,
         spacing=spacing,
         scheme=cfg["scheme"],
-        model_options=ModelOptions(pedal=cfg["pedal"], pedal_smoothing=cfg["pedal_smoothing"]),
+        model_options=ModelOptions(pedal=cfg["pedal"], pedal_smoothing=cfg["pedal_smoothing"],
+                                   brake_pedal_smoothing=cfg.get("brake_pedal_smoothing")),
         half_width=cfg["half_width"],
         arc_length_weights=cfg["weights"],
         control_rate_weight=cfg["control_rate_weight"],

@@ -1686,7 +1686,8 @@ class LapTimeProblem:
             df["throttle"] = 0.5 * (pedal + root)
             balance = self.model.brake_balance(p)
             full = self.model.full_brake_demand(float(balance))
-            df["brake"] = full * 0.5 * (root - pedal)
+            eps_b = self.model.options.brake_pedal_smoothing or eps
+            df["brake"] = full * 0.5 * (np.sqrt(pedal * pedal + eps_b * eps_b) - pedal)
         s = self.s[:n_nodes]
         df.insert(0, "s", s)
         na = layout["na"]

@@ -146,7 +146,10 @@ class ModelOptions:
     1e-5 the limebeer-2014-f1 lap ran into IPOPT's 1500 iterations; 1e-3 took 128, 1e-2 took
     290 and cost 0.1 s of lap). fastest-lap's ``smooth_throttle_coeff`` is the square of this
     width (its smooth_pos(x, eps2) = (x + sqrt(x^2 + eps2)) / 2): its 1e-5 is 3.2e-3 here, the
-    1e-2 of its energy-limited lap 0.1 (a car at zero pedal then draws 5% throttle).
+    1e-2 of its energy-limited lap 0.1 (a car at zero pedal then draws 5% throttle);
+    brake_pedal_smoothing: the brake part's own width (default: ``pedal_smoothing``). The
+    peer's energy-limited lap widens only its rear axle's smoothing (throttle and rear brakes;
+    the front brakes keep 1e-5), so its coasting car does not drag its front brakes.
     """
 
     slip_speed_floor: float = 0.5
@@ -158,12 +161,15 @@ class ModelOptions:
     brakes: str = "physical"
     pedal: str = "single"
     pedal_smoothing: float = 1e-3
+    brake_pedal_smoothing: float | None = None
 
     def __post_init__(self):
-        if not (math.isfinite(self.pedal_smoothing) and self.pedal_smoothing > 0):
-            raise VehicleError(
-                f"ModelOptions.pedal_smoothing = {self.pedal_smoothing!r}: must be > 0"
-            )
+        for name in ("pedal_smoothing", "brake_pedal_smoothing"):
+            value = getattr(self, name)
+            if name == "brake_pedal_smoothing" and value is None:
+                continue
+            if not (math.isfinite(value) and value > 0):
+                raise VehicleError(f"ModelOptions.{name} = {value!r}: must be > 0")
         for name, choices in (
             ("reaction_torque", forces.REACTION_TORQUE),
             ("brakes", brakes.BRAKE_MODELS),
@@ -813,7 +819,10 @@ class VehicleModel:
     def _pedal_parts(self, pedal):
         eps = self.options.pedal_smoothing
         root = ca.sqrt(pedal * pedal + eps * eps)
-        return 0.5 * (pedal + root), 0.5 * (root - pedal)
+        eps_b = self.options.brake_pedal_smoothing
+        if eps_b is None:
+            return 0.5 * (pedal + root), 0.5 * (root - pedal)
+        return 0.5 * (pedal + root), 0.5 * (ca.sqrt(pedal * pedal + eps_b * eps_b) - pedal)
 
     def throttle(self, u):
         """The engine throttle in [0, 1] of the control vector ``u`` (engine cars)."""
