@@ -184,6 +184,11 @@ def pareto_png(frame, front, path: Path, *, energy: str = "energy_per_lap_mj",
                 ax.plot([e - span, e + span], [t - k * span, t + k * span], color="tab:red",
                         lw=1.2)
         ax.plot([], [], color="tab:red", lw=1.2, label="dT/dE of the solve")
+    if len(front):  # the front's range (a far slower design would flatten it)
+        lo, hi = float(front[target].min()), float(front[target].max())
+        hi = max(hi, float(feas[target].quantile(0.75)))
+        pad = 0.05 * max(hi - lo, 0.1)
+        ax.set_ylim(lo - pad, hi + pad)
     ax.set(xlabel="energy per lap [MJ]", ylabel="lap time [s]",
            title="lap time against energy per lap")
     ax.legend()
