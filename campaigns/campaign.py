@@ -207,9 +207,7 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
     dists = distributions_of(spec)
     out = []
     for src in todo:
-        structural = {k: src.params[k] for k in ev.categorical if k in src.params}
-        design = {k: float(src.params[k]) for k in ev.numeric if k in src.params}
-        budget = design.pop(ENERGY_AXIS, spec.energy_per_lap_mj)
+        structural, design, budget = ev.split(src.params)
         problem = ev.problem_for(structural)
         warm = None
         art = src.user_attrs.get("artifact")
@@ -238,9 +236,7 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
         study.add_trial(optuna.trial.create_trial(
             params=params, distributions={k: dists[k] for k in params}, value=result.lap_time_s,
             user_attrs={"refine": True, "refined_from": src.number,
-                        "gradient": dict(result.gradient) | (
-                            {ENERGY_AXIS: result.energy["dlap_denergy_s_per_mj"]}
-                            if ENERGY_AXIS in params else {}),
+                        "gradient": ev.gradient_of(result),
                         "status": result.status, "iterations": result.iterations,
                         "solve_time_s": round(result.solve_time_s, 3),
                         "artifact": str(js.relative_to(folder.root)),

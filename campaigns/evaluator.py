@@ -122,6 +122,20 @@ class LapTimeEvaluator:
                 log.warning("not used as a warm start: %s", exc)
         return None
 
+    def split(self, params: dict) -> tuple[dict, dict, float | None]:
+        """(structural choices, numeric design, energy budget) of a trial's ``params``: the
+        budget is the energy axis's value, else the spec's fixed budget (None: no bound)."""
+        structural = {k: params[k] for k in self.categorical if k in params}
+        design = {k: float(params[k]) for k in self.numeric if k in params}
+        return structural, design, design.pop(ENERGY_AXIS, self.spec.energy_per_lap_mj)
+
+    def gradient_of(self, result) -> dict:
+        """The solve's gradient with dT/dE as the energy axis's component (when it has one)."""
+        gradient = dict(result.gradient)
+        if ENERGY_AXIS in self.numeric:
+            gradient[ENERGY_AXIS] = result.energy["dlap_denergy_s_per_mj"]
+        return gradient
+
     # -- evaluation ----------------------------------------------------------------------------
     def solve(self, params: dict, *, attempt: int = 0, stem=None, trial=None,
               attrs: dict | None = None):
@@ -130,9 +144,7 @@ class LapTimeEvaluator:
         Solver statistics and the artifact's name and checksum go to ``trial``'s user
         attributes, or into ``attrs`` (the campaign worker writes them with the outcome, in one
         retried step)."""
-        structural = {k: params[k] for k in self.categorical if k in params}
-        design = {k: float(params[k]) for k in self.numeric if k in params}
-        budget = design.pop(ENERGY_AXIS, self.spec.energy_per_lap_mj)
+        structural, design, budget = self.split(params)
         problem = self.problem_for(structural)
         warm = None
         if attempt == 0 and self.warm_start:
@@ -164,10 +176,7 @@ class LapTimeEvaluator:
             for k, v in out.items():
                 trial.set_user_attr(k, v)
         if result.success:
-            gradient = dict(result.gradient)
-            if ENERGY_AXIS in self.numeric:
-                gradient[ENERGY_AXIS] = result.energy["dlap_denergy_s_per_mj"]
-            return result.lap_time_s, gradient
+            return result.lap_time_s, self.gradient_of(result)
         if result.status in INFEASIBLE_STATUSES:
             # violation 1.0: a flag, not a measure (the solve result does not carry IPOPT's
             # final primal infeasibility); the value is the last iterate's lap time

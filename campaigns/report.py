@@ -397,15 +397,11 @@ def _preset_lap(folder: CampaignFolder, preset_vals: dict) -> float | None:
     from .evaluator import LapTimeEvaluator
 
     ev = LapTimeEvaluator(folder.spec, folder)
-    params = {k: v for k, v in preset_vals.items()}
-    structural = {k: params[k] for k in ev.categorical if k in params}
-    design = {k: float(params[k]) for k in ev.numeric if k in params}
+    structural, design, budget = ev.split(preset_vals)
     problem = ev.problem_for(structural)
-    warm = ev.nearest(design, structural)
-    from .spec import ENERGY_AXIS
-
-    budget = design.pop(ENERGY_AXIS, folder.spec.energy_per_lap_mj)
-    result = problem.solve(design, warm_start=warm, energy_per_lap_mj=budget)
+    here = {k: float(preset_vals[k]) for k in ev.numeric if k in preset_vals}
+    result = problem.solve(design, warm_start=ev.nearest(here, structural),
+                           energy_per_lap_mj=budget)
     folder.save_solve(stem, result, {"structural": structural, "spacing": folder.spec.spacing,
                                      "preset": True})
     return result.lap_time_s if result.success else None

@@ -1214,13 +1214,16 @@ class LapTimeProblem:
         """dE/ds [J/m] of the energy source at scaled states ``X`` and controls ``U`` (columns
         at arc lengths ``s``): its power over the speed along the centre line."""
         net = np.asarray(self.node_energy.map(X.shape[1])(X, U, p))[0]
+        return net / np.maximum(self._sdot(X, s), 0.5)
+
+    def _sdot(self, X, s) -> np.ndarray:
+        """ds/dt [m/s] of scaled states ``X`` at arc lengths ``s`` (the node function's own
+        expression, in numpy)."""
         x = self._ref[:, None] + self._xs[:, None] * X
         i = {k: OCP_STATES.index(k) for k in ("vx", "vy", "n", "chi")}
-        kap = self.track.curvature_at(s)
-        sdot = (x[i["vx"]] * np.cos(x[i["chi"]]) - x[i["vy"]] * np.sin(x[i["chi"]])) / (
-            1.0 - x[i["n"]] * kap
+        return (x[i["vx"]] * np.cos(x[i["chi"]]) - x[i["vy"]] * np.sin(x[i["chi"]])) / (
+            1.0 - x[i["n"]] * self.track.curvature_at(s)
         )
-        return net / np.maximum(sdot, 0.5)
 
     def _energy_guess(self, X, U, p, layout) -> np.ndarray:
         """The energy state of a guess: its energy rate integrated along the mesh (trapezoidal
@@ -1589,12 +1592,7 @@ class LapTimeProblem:
 
         def per_metre(Xp, Up, s):
             parts = np.asarray(self.node_energy.map(Xp.shape[1])(Xp, Up, p))
-            x = self._ref[:, None] + self._xs[:, None] * Xp
-            i = {k: OCP_STATES.index(k) for k in ("vx", "vy", "n", "chi")}
-            sdot = (x[i["vx"]] * np.cos(x[i["chi"]]) - x[i["vy"]] * np.sin(x[i["chi"]])) / (
-                1.0 - x[i["n"]] * self.track.curvature_at(s)
-            )
-            net, mech, loss = parts / sdot
+            net, mech, loss = parts / self._sdot(Xp, s)
             return np.vstack(
                 [net, np.maximum(net, 0), np.maximum(-net, 0),
                  np.maximum(mech, 0), np.maximum(-mech, 0), loss]
