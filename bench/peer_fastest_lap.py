@@ -22,6 +22,11 @@ The ladder, one change per step from the configuration closest to the peer to ch
 4. the peer's regularisation off (4a: none at all; 4: chicane's own time-rate smoothing);
 5. the physical drag moment: chicane's default model of this car.
 
+Beside the ladder, the peer's energy-limited lap (engine energy per lap <= 24 MJ, 79.733713 s):
+E1 is step 1 with the bound, the peer's throttle weight and its wider smoothing on every part
+of the pedal; E1a-E1c vary the smoothing; E1d smooths axle by axle as the peer does (throttle
+and rear brakes 0.1 wide, front brakes 3.2e-3): the configuration closest to the peer.
+
 Each run prints the lap, its difference to the peer, the speed difference after aligning by
 arc length (chicane's trajectory interpolated at the peer's 500 points; RMS and largest), the
 lateral position difference, and the normal-load differences; a figure of speed against arc
@@ -115,6 +120,9 @@ RUNS = {
     # the peer widens the rear axle's smoothing only: its front brakes keep 1e-5 (3.2e-3 wide)
     "E1c": ("E1 with the brake part smoothed as the peer's front brakes (3.2e-3)",
             ENERGY | dict(brake_pedal_smoothing=1e-5**0.5)),
+    # the peer's own mix: throttle and rear brakes 0.1 wide, front brakes 3.2e-3
+    "E1d": ("E1 with the front brakes smoothed as the peer's (3.2e-3), the rear ones at 0.1",
+            ENERGY | dict(brake_pedal_smoothing=1e-5**0.5, rear_brake_pedal_smoothing=0.1)),
     "E2": ("E2: E1 with a realistic F1 suspension", ENERGY | dict(suspension="f1")),
 }
 
@@ -148,8 +156,12 @@ def solve(name: str, cfg: dict, track) -> dict:
         track,
         spacing=spacing,
         scheme=cfg["scheme"],
-        model_options=ModelOptions(pedal=cfg["pedal"], pedal_smoothing=cfg["pedal_smoothing"],
-                                   brake_pedal_smoothing=cfg.get("brake_pedal_smoothing")),
+        model_options=ModelOptions(
+            pedal=cfg["pedal"],
+            pedal_smoothing=cfg["pedal_smoothing"],
+            brake_pedal_smoothing=cfg.get("brake_pedal_smoothing"),
+            rear_brake_pedal_smoothing=cfg.get("rear_brake_pedal_smoothing"),
+        ),
         half_width=cfg["half_width"],
         arc_length_weights=cfg["weights"],
         control_rate_weight=cfg["control_rate_weight"],

@@ -1678,14 +1678,11 @@ class LapTimeProblem:
         names = list(OCP_STATES) + list(self.control_names) + list(SIGNAL_NAMES)
         df = pd.DataFrame(out.T, columns=names)
         if "pedal" in self.control_names:  # the single pedal's throttle and brake demand
-            eps = self.model.options.pedal_smoothing
-            pedal = df["pedal"].to_numpy()
-            root = np.sqrt(pedal * pedal + eps * eps)
-            df["throttle"] = 0.5 * (pedal + root)
-            balance = self.model.brake_balance(p)
-            full = self.model.full_brake_demand(float(balance))
-            eps_b = self.model.options.brake_pedal_smoothing or eps
-            df["brake"] = full * 0.5 * (np.sqrt(pedal * pedal + eps_b * eps_b) - pedal)
+            throttle, front, rear = self.model.pedal_parts(df["pedal"].to_numpy(), np.sqrt)
+            df["throttle"] = throttle
+            balance = float(self.model.brake_balance(p))
+            full = self.model.full_brake_demand(balance)
+            df["brake"] = full * (balance * front + (1.0 - balance) * rear)
         s = self.s[:n_nodes]
         df.insert(0, "s", s)
         na = layout["na"]

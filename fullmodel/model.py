@@ -147,9 +147,12 @@ class ModelOptions:
     290 and cost 0.1 s of lap). fastest-lap's ``smooth_throttle_coeff`` is the square of this
     width (its smooth_pos(x, eps2) = (x + sqrt(x^2 + eps2)) / 2): its 1e-5 is 3.2e-3 here, the
     1e-2 of its energy-limited lap 0.1 (a car at zero pedal then draws 5% throttle);
-    brake_pedal_smoothing: the brake part's own width (default: ``pedal_smoothing``). The
-    peer's energy-limited lap widens only its rear axle's smoothing (throttle and rear brakes;
-    the front brakes keep 1e-5), so its coasting car does not drag its front brakes.
+    brake_pedal_smoothing: the brake part's own width (default: ``pedal_smoothing``);
+    rear_brake_pedal_smoothing: the rear axle's brake part width (default:
+    ``brake_pedal_smoothing``). The peer's energy-limited lap widens only its rear axle's
+    smoothing (throttle and rear brakes; the front brakes keep 1e-5): ``pedal_smoothing`` 0.1,
+    ``brake_pedal_smoothing`` 3.2e-3, ``rear_brake_pedal_smoothing`` 0.1 is that car, whose
+    coasting car drags its rear brakes against 5% throttle but not its front ones.
     """
 
     slip_speed_floor: float = 0.5
@@ -162,11 +165,12 @@ class ModelOptions:
     pedal: str = "single"
     pedal_smoothing: float = 1e-3
     brake_pedal_smoothing: float | None = None
+    rear_brake_pedal_smoothing: float | None = None
 
     def __post_init__(self):
-        for name in ("pedal_smoothing", "brake_pedal_smoothing"):
+        for name in ("pedal_smoothing", "brake_pedal_smoothing", "rear_brake_pedal_smoothing"):
             value = getattr(self, name)
-            if name == "brake_pedal_smoothing" and value is None:
+            if name != "pedal_smoothing" and value is None:
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise VehicleError(f"ModelOptions.{name} = {value!r}: must be > 0")
@@ -730,7 +734,7 @@ class VehicleModel:
         for i in range(4):
             friction = (
                 brakes.friction_torque(
-                    shares[i], demand, omega[i], self.options.brake_speed_smoothing
+                    shares[i], demand[AXLE[i]], omega[i], self.options.brake_speed_smoothing
                 )
                 if physical
                 else 0.0
@@ -816,26 +820,36 @@ class VehicleModel:
             return min(b.max_torque_front / balance, b.max_torque_rear / (1.0 - balance))
         return ca.fmin(b.max_torque_front / balance, b.max_torque_rear / (1.0 - balance))
 
-    def _pedal_parts(self, pedal):
-        eps = self.options.pedal_smoothing
-        root = ca.sqrt(pedal * pedal + eps * eps)
-        eps_b = self.options.brake_pedal_smoothing
-        if eps_b is None:
-            return 0.5 * (pedal + root), 0.5 * (root - pedal)
-        return 0.5 * (pedal + root), 0.5 * (ca.sqrt(pedal * pedal + eps_b * eps_b) - pedal)
+    def pedal_parts(self, pedal, sqrt=ca.sqrt):
+        """The single pedal's smooth parts (throttle, front brake, rear brake) in [0, 1] for
+        ``pedal`` (an expression, or numbers with ``sqrt=np.sqrt``): each part's width is its
+        :class:`ModelOptions` smoothing."""
+        o = self.options
+        eps = o.pedal_smoothing
+        eps_f = o.brake_pedal_smoothing or eps
+        eps_r = o.rear_brake_pedal_smoothing or eps_f
+        square = pedal * pedal
+        throttle = 0.5 * (pedal + sqrt(square + eps * eps))
+        front = 0.5 * (sqrt(square + eps_f * eps_f) - pedal)
+        rear = front if eps_r == eps_f else 0.5 * (sqrt(square + eps_r * eps_r) - pedal)
+        return throttle, front, rear
 
     def throttle(self, u):
         """The engine throttle in [0, 1] of the control vector ``u`` (engine cars)."""
         if self.control_names == PEDAL_CONTROL_NAMES:
-            return self._pedal_parts(u[1])[0]
+            return self.pedal_parts(u[1])[0]
         return u[1]
 
     def brake_demand(self, u, balance=None):
-        """The friction-brake demand [N m] of the control vector ``u`` (with the brake
-        balance ``balance`` for a single pedal: :meth:`full_brake_demand`)."""
+        """The friction-brake demand [N m] of the control vector ``u`` as (front axle, rear
+        axle) parts of one demand split by the balance (:mod:`fullmodel.brakes`); the two are
+        equal unless a single pedal smooths its axles' brake parts over different widths
+        (with the brake balance ``balance``: :meth:`full_brake_demand`)."""
         if self.control_names == PEDAL_CONTROL_NAMES:
-            return self.full_brake_demand(balance) * self._pedal_parts(u[1])[1]
-        return u[-1]
+            full = self.full_brake_demand(balance)
+            _, front, rear = self.pedal_parts(u[1])
+            return full * front, full * rear
+        return u[-1], u[-1]
 
     def brake_balance(self, p):
         """Front share of the friction brake torque for the parameter vector ``p``."""

@@ -340,6 +340,34 @@ def test_engine_torque_is_capped_by_power_and_split_by_the_differential():
     assert sig[names.index("motor_torque_fr")] == 0.0
 
 
+def test_single_pedal_smooths_each_axle_brake_over_its_own_width():
+    """At zero pedal each smooth part is half its width (sqrt(0 + eps^2) / 2): with the peer's
+    energy-lap smoothing (throttle and rear brakes 0.1, front 3.2e-3) the rear wheels carry
+    their share of the full demand times 0.05, the front ones times 1.6e-3; the identity
+    pos(x) - neg(x) = x holds for the throttle and the rear brakes of equal width."""
+    car = _engine(fm.load_vehicle())
+    eps_f = 1e-5**0.5
+    opts = fm.ModelOptions(
+        pedal_smoothing=0.1, brake_pedal_smoothing=eps_f, rear_brake_pedal_smoothing=0.1
+    )
+    model = fm.VehicleModel(car, options=opts)
+    x = model.design_state(30.0)
+    sig = np.asarray(model.signals(x, np.array([0.0, 0.0]), model.p0)).ravel()
+    names = list(fm.SIGNAL_NAMES)
+    balance = car.brakes.balance
+    full = model.full_brake_demand()
+    front = sig[names.index("brake_torque_fr")]
+    rear = sig[names.index("brake_torque_rr")]
+    # the friction torque is -share x demand x tanh(omega / 0.1 rad/s): tanh = 1 to 1e-12 here
+    assert front == pytest.approx(-0.5 * balance * full * eps_f / 2, rel=1e-9)
+    assert rear == pytest.approx(-0.5 * (1 - balance) * full * 0.1 / 2, rel=1e-9)
+    throttle, f, r = model.pedal_parts(np.array([-0.3, 0.0, 0.4]), np.sqrt)
+    np.testing.assert_allclose(throttle - r, [-0.3, 0.0, 0.4], atol=1e-15)
+    assert not np.allclose(throttle - f, [-0.3, 0.0, 0.4], atol=1e-4)
+    with pytest.raises(VehicleError, match="rear_brake_pedal_smoothing = -1"):
+        fm.ModelOptions(rear_brake_pedal_smoothing=-1.0)
+
+
 # ---------------------------------------------------------------------- laps
 def test_engine_car_lap_respects_its_envelope_and_gains_from_power():
     """An engine car's lap on the short built-in track: it solves, the pedal stays in [-1, 1],
