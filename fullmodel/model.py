@@ -56,7 +56,7 @@ import numpy as np
 
 from fullmodel import aero, brakes, chassis, corner, forces, powertrain, suspension
 from fullmodel.errors import UnknownNameError, VehicleError, close_matches_hint
-from fullmodel.tire import load_tire
+from fullmodel.tire import Regularisation, load_tire
 from fullmodel.vehicle import CATALOGUE, Vehicle, check_design_value
 
 __all__ = [
@@ -133,7 +133,10 @@ class ModelOptions:
     """Modelling choices and regularisation constants of the model.
 
     slip_speed_floor [m/s]: v_min in the slip denominators (0.5 m/s: 0.03% at 20 m/s);
-    fz_smoothing [N]: width of the smooth floor of the tire normal load at 0; drag_speed_smoothing
+    fz_smoothing [N]: width of the smooth floor of the tire normal load at 0;
+    tire_low_load_blend: the Magic Formula's C2 blend of TNO's low-load factors of Mx and My
+    across FZMIN, as a share of FZMIN (:class:`fullmodel.tire.Regularisation`; 0 is MF-Tyre's
+    kink, on which an optimiser's iterate can cycle); drag_speed_smoothing
     [m/s]: drag ~ vx sqrt(vx^2 + eps^2); table_jounce_margin: the anti-roll table spans this many
     times the kinematic tables' jounce range; brake_speed_smoothing [rad/s]: friction torque
     ~ tanh(omega / eps); reaction_torque: ``"physical"`` or ``"paper-eq35"`` (where the tire
@@ -157,6 +160,7 @@ class ModelOptions:
 
     slip_speed_floor: float = 0.5
     fz_smoothing: float = 1.0
+    tire_low_load_blend: float = 0.1
     drag_speed_smoothing: float = 0.1
     table_jounce_margin: float = 2.0
     brake_speed_smoothing: float = 0.1
@@ -174,6 +178,12 @@ class ModelOptions:
                 continue
             if not (math.isfinite(value) and value > 0):
                 raise VehicleError(f"ModelOptions.{name} = {value!r}: must be > 0")
+        blend = self.tire_low_load_blend
+        if not (math.isfinite(blend) and 0.0 <= blend < 1.0):
+            raise VehicleError(
+                f"ModelOptions.tire_low_load_blend = {blend!r}: must be in [0, 1) (a share of "
+                "the tire file's FZMIN)"
+            )
         for name, choices in (
             ("reaction_torque", forces.REACTION_TORQUE),
             ("brakes", brakes.BRAKE_MODELS),
@@ -359,7 +369,8 @@ class VehicleModel:
         self.design_variables = names
         self.options = options
         self.p0 = np.array([CATALOGUE[n].get(vehicle) for n in names], dtype=float)
-        self.tires = (load_tire(vehicle.tires.front), load_tire(vehicle.tires.rear))
+        guards = Regularisation(low_load_blend=options.tire_low_load_blend)
+        self.tires = (load_tire(vehicle.tires.front, guards), load_tire(vehicle.tires.rear, guards))
         if vehicle.powertrain_kind != "engine":
             self.control_names = CONTROL_NAMES
         elif options.pedal == "single":

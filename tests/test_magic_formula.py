@@ -12,6 +12,7 @@ import itertools
 import math
 import shutil
 from dataclasses import replace
+from pathlib import Path
 from types import MappingProxyType
 
 import mf_reference as ref
@@ -19,7 +20,13 @@ import numpy as np
 import pytest
 from conftest import shared_tire
 
-from fullmodel.tire import FORCE_NAMES, MagicFormula, parameters_from_tir, read_tir
+from fullmodel.tire import (
+    FORCE_NAMES,
+    MagicFormula,
+    Regularisation,
+    parameters_from_tir,
+    read_tir,
+)
 
 SHIFTS = """PHX1 PHX2 PVX1 PVX2 PHY1 PHY2 PHY3 PVY1 PVY2 PVY3 PVY4 PKY6 PKY7 RHX1 RHY1 RHY2
 RVY1 RVY2 RVY3 QHZ1 QHZ2 QHZ3 QHZ4 QDZ6 QDZ7 QDZ8 QDZ9 QDZ10 QDZ11 QSX1 QSX2 QSX3 QSX4 QSX10
@@ -287,3 +294,34 @@ def test_tire_function_is_the_symbolic_path_too():
 def test_parameters_are_plain_floats(tire_path):
     params = parameters_from_tir(read_tir(tire_path))
     assert all(type(v) is float for v in params.values.values())
+
+
+def test_low_load_blend_joins_tno_factors_smoothly_and_changes_nothing_outside():
+    """TNO's low-load factors of Mx and My switch at FZMIN with a kink (their slope jumps from
+    3 and 2 to 1); the blend over FZMIN (1 +- 0.1) leaves every output outside that band
+    equal to MF-Tyre's to rounding, and makes dMx/dFz and dMy/dFz continuous across FZMIN and
+    both band edges (the one-sided slopes 1e-6 N apart agree to 1e-4 of the slope; the kink's
+    jump, asserted too, is of order 1)."""
+    path = Path(__file__).resolve().parents[1] / "fullmodel/data/tires/chicane_f3_slick.tir"
+    exact = load(path)
+    blended = load(path, regularisation=Regularisation(low_load_blend=0.1))
+    fzmin = exact.parameters.ranges["FZMIN"]
+    slips = dict(slip_ratio=0.08, slip_angle=0.06, camber=0.03, vx=20.0)
+    outside = np.array([20.0, 60.0, 0.89 * fzmin, 1.11 * fzmin, 500.0, 3000.0])
+    a, b = exact.evaluate(fz=outside, **slips), blended.evaluate(fz=outside, **slips)
+    for k in FORCE_NAMES:
+        np.testing.assert_allclose(b[k], a[k], rtol=1e-14, atol=0.0)
+
+    def slopes(tire, fz, h=1e-6):
+        """d(Mx, My)/dFz just below and just above ``fz``."""
+        out = []
+        for x in (fz - h, fz + h):
+            _, jac = tire.evaluate_with_jacobian(fz=x, **slips)
+            out.append(jac[0, [2, 3], 0])
+        return np.array(out)
+
+    jump = slopes(exact, fzmin)
+    assert np.all(np.abs(jump[1] - jump[0]) > 0.1 * np.abs(jump[1])), jump
+    for fz in (0.9 * fzmin, fzmin, 1.1 * fzmin):
+        below, above = slopes(blended, fz)
+        np.testing.assert_allclose(below, above, rtol=1e-4, atol=1e-9)

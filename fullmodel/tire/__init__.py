@@ -3,7 +3,12 @@ fastest-lap's simple Pacejka tire (:mod:`fullmodel.tire.simple`)."""
 
 from pathlib import Path
 
-from fullmodel.tire.equations import OUTPUT_NAMES, Regularisation, magic_formula_expressions
+from fullmodel.tire.equations import (
+    DEFAULT_REGULARISATION,
+    OUTPUT_NAMES,
+    Regularisation,
+    magic_formula_expressions,
+)
 from fullmodel.tire.model import FORCE_NAMES, INPUT_NAMES, MagicFormula, TireModel
 from fullmodel.tire.parameters import TireParameters, detect_version, parameters_from_tir
 from fullmodel.tire.simple import SimplePacejka, SimplePacejkaParameters
@@ -29,9 +34,12 @@ __all__ = [
 ]
 
 
-def load_tire(spec) -> TireModel:
-    """The tire model a vehicle names: a ``.tir`` path gives the Magic Formula, a
-    :class:`SimplePacejkaParameters` the simple Pacejka tire."""
+def load_tire(spec, regularisation: Regularisation | None = None) -> TireModel:
+    """The tire model a vehicle names: a ``.tir`` path gives the Magic Formula (with the
+    guards ``regularisation``, default MF-Tyre's own), a :class:`SimplePacejkaParameters` the
+    simple Pacejka tire."""
     if isinstance(spec, SimplePacejkaParameters):
         return SimplePacejka(spec)
-    return MagicFormula.from_tir(Path(spec))
+    return MagicFormula.from_tir(
+        Path(spec), regularisation=regularisation or DEFAULT_REGULARISATION
+    )

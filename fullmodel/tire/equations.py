@@ -61,14 +61,35 @@ class Regularisation:
     eps_v: speed guard in cos(alpha') = Vcx / (Vc + eps_v) [m/s].
     eps_sqrt: radius [rad] added inside the sqrt of the combined-slip equivalent angles so that
         their derivative exists at alpha = kappa = 0; shifts the angle by at most eps_sqrt.
+    low_load_blend: half-width, as a share of FZMIN, of a C2 blend of TNO's low-load factors
+        of Mx and My (Fz (Fz / FZMIN)^2 and Fz (Fz / FZMIN) below FZMIN, Fz above) across
+        FZMIN; 0 (the default, MF-Tyre's) switches with a kink: the factors' slope jumps from
+        3 and 2 to 1 there. An optimiser's iterate that parks a wheel's load on the kink cycles
+        across it (a Norisring lap with its inner front wheel at 100.3 N: 1,500 iterations, the
+        dual infeasibility stuck at 6.5e-5); the vehicle model blends over 10%. Loads outside
+        FZMIN (1 +- low_load_blend) are unchanged.
     """
 
     eps: float = 1e-6
     eps_v: float = 1e-6
     eps_sqrt: float = 1e-9
+    low_load_blend: float = 0.0
 
 
 DEFAULT_REGULARISATION = Regularisation()
+
+
+def _low_load(fz, fzmin, power, blend):
+    """TNO's low-load factor Fz (Fz / FZMIN)^power below FZMIN, Fz above; with ``blend`` > 0
+    the two branches are joined by the quintic smoothstep S(t) = 6t^5 - 15t^4 + 10t^3 over
+    FZMIN (1 +- blend) (S' and S'' vanish at both ends, so the factor is C2)."""
+    low = fz * (fz / fzmin) ** power
+    if blend <= 0:
+        return ca.if_else(fz < fzmin, low, fz)
+    a, b = fzmin * (1.0 - blend), fzmin * (1.0 + blend)
+    t = ca.fmin(ca.fmax((fz - a) / (b - a), 0.0), 1.0)
+    step = t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
+    return ca.if_else(fz <= a, low, ca.if_else(fz >= b, fz, low + step * (fz - low)))
 
 
 def _sgn(x):
@@ -334,7 +355,7 @@ def magic_formula_expressions(
     fzmin = p.ranges.get("FZMIN")
     if fzmin is not None and fzmin <= 0:
         fzmin = None  # a zero FZMIN disables the low-load factors (and avoids 0/0)
-    fz_mx = fz if fzmin is None else ca.if_else(fz < fzmin, fz * (fz / fzmin) ** 2, fz)
+    fz_mx = fz if fzmin is None else _low_load(fz, fzmin, 2, reg.low_load_blend)
     Mx = R0 * fz_mx * c["LMX"] * (
         c["QSX1"] * c["LVMX"]
         - c["QSX2"] * gamma * (1.0 + c["PPMX1"] * dpi)
@@ -349,7 +370,7 @@ def magic_formula_expressions(
     )
 
     # ---- rolling resistance moment ---------------------------------------------------------
-    fz_my = fz if fzmin is None else ca.if_else(fz < fzmin, fz * (fz / fzmin), fz)
+    fz_my = fz if fzmin is None else _low_load(fz, fzmin, 1, reg.low_load_blend)
     speed_terms = (
         c["QSY1"] + c["QSY2"] * Fx / Fz0 + c["QSY3"] * ca.fabs(vx / V0) + c["QSY4"] * (vx / V0) ** 4
     )
