@@ -3,11 +3,13 @@
 A worker builds one :class:`fullmodel.LapTimeProblem` per structural choice (mounting) with the
 campaign's numeric design variables as NLP parameters, then solves many designs with it. Each
 solve starts from the stored solution nearest in the (unit) design box, primal and dual (same
-mesh, so IPOPT restarts close to the answer); the retry after a failure starts cold from the
-QSS guess. Outcomes map to the loop's three: a solved lap, an infeasible design (IPOPT proved
-local infeasibility: ``Infeasible`` with the last iterate's lap time and constraint violation),
-or a failed solve (``SolveFailed`` with IPOPT's status). Every solve is written to the campaign
-folder before it is reported.
+mesh, so IPOPT restarts close to the answer; a run that stalls moves down the solve's start
+ladder); the retry after a failure starts from a solve on a mesh twice as coarse, and one
+clock (the spec's ``time_limit_s``) bounds the trial's attempts together. Outcomes map to the
+loop's three: a solved lap, an infeasible design (IPOPT proved local infeasibility:
+``Infeasible`` with the last iterate's lap time and constraint violation), or a failed solve
+(``SolveFailed`` with IPOPT's status). Every solve is written to the campaign folder before it
+is reported.
 
 Energy-limited campaigns (``[evaluator] energy_per_lap_mj`` or the budget as a design axis,
 ``[design] energy_budget_mj``) build energy-limited problems; the axis is the solve's bound,
@@ -34,6 +36,9 @@ log = logging.getLogger("chicane.evaluator")
 
 
 class LapTimeEvaluator:
+    #: a retry is not started with less than this share of the trial's time limit left
+    RETRY_MIN_SHARE = 0.1
+
     def __init__(self, spec: CampaignSpec, folder: CampaignFolder | None = None, *,
                  warm_start: bool = True, reuse_problem: bool = True):
         from fullmodel import apply_design, load_vehicle
@@ -57,6 +62,7 @@ class LapTimeEvaluator:
         self.stats = {"warm": 0, "cold": 0, "corrupt": 0}
         self.last_save_s = 0.0
         self._bad: set[str] = set()  # stems found corrupted: never a warm start again
+        self._trial_clock: dict = {}  # the trial being solved: its start and its IPOPT runs
 
     # -- problems ------------------------------------------------------------------------------
     def problem_for(self, structural: dict, spacing: float | None = None):
@@ -141,23 +147,44 @@ class LapTimeEvaluator:
               attrs: dict | None = None):
         """Solve one design; returns ``(lap_time, gradient)`` or raises an outcome.
 
-        Solver statistics and the artifact's name and checksum go to ``trial``'s user
-        attributes, or into ``attrs`` (the campaign worker writes them with the outcome, in one
-        retried step)."""
+        ``attempt`` 0 starts from the nearest stored solve (primal-dual when near, else its
+        trajectory after the QSS guess: :meth:`fullmodel.LapTimeProblem.solve`'s ladder);
+        ``attempt`` 1, the loop's retry after a failure, starts from a solve on a mesh twice
+        as coarse (a start neither the warm nor the cold rung of attempt 0 had). The spec's
+        ``time_limit_s`` bounds the trial: both attempts and all their IPOPT runs together;
+        a retry with less than ``RETRY_MIN_SHARE`` of it left is not started.
+
+        Solver statistics, every IPOPT run of both attempts (``ipopt_attempts``, each with
+        its ``layer``: the loop's attempt) and the artifact's name and checksum go to
+        ``trial``'s user attributes, or into ``attrs`` (the campaign worker writes them with the
+        outcome, in one retried step); the stored solve carries the runs too."""
         structural, design, budget = self.split(params)
         problem = self.problem_for(structural)
+        key = stem if stem is not None else id(params)
+        if attempt == 0 or key not in self._trial_clock:
+            self._trial_clock = {key: (time.monotonic(), [])}
+        started, history = self._trial_clock[key]
+        left = self.spec.time_limit_s - (time.monotonic() - started)
+        if attempt > 0 and left < self.RETRY_MIN_SHARE * self.spec.time_limit_s:
+            raise SolveFailed(
+                f"no retry: {left:.0f} s of the trial's {self.spec.time_limit_s:g} s limit left "
+                f"after attempt {attempt - 1} ({self._last_status(history)})")
         warm = None
         if attempt == 0 and self.warm_start:
             here = dict(design, **({ENERGY_AXIS: budget} if ENERGY_AXIS in self.numeric else {}))
             warm = self.nearest(here, structural)
-            if warm is None and self.spec.coarse_to_fine:
-                coarse = self.problem_for(structural, spacing=2 * self.spec.spacing)
-                warm = coarse.solve(design, energy_per_lap_mj=budget)
-                warm = warm if warm.success else None
+        if (attempt == 0 and warm is None and self.spec.coarse_to_fine) or attempt > 0:
+            coarse = self.problem_for(structural, spacing=2 * self.spec.spacing)
+            first = coarse.solve(design, energy_per_lap_mj=budget, time_limit_s=left / 2)
+            history.extend(dict(a, layer=attempt, mesh="coarse") for a in first.attempts)
+            warm = first if first.success else None
+            left = self.spec.time_limit_s - (time.monotonic() - started)
         self.stats["warm" if warm is not None else "cold"] += 1
-        result = problem.solve(design, warm_start=warm, energy_per_lap_mj=budget)
+        result = problem.solve(design, warm_start=warm, energy_per_lap_mj=budget,
+                               time_limit_s=max(left, 1.0))
+        history.extend(dict(a, layer=attempt) for a in result.attempts)
         extra = {"structural": structural, "spacing": self.spec.spacing, "attempt": attempt,
-                 "warm_started": warm is not None}
+                 "warm_started": warm is not None, "trial_attempts": list(history)}
         out = {}
         self.last_save_s = 0.0
         if stem is not None and self.folder is not None:
@@ -168,7 +195,7 @@ class LapTimeEvaluator:
             out["artifact_sha256"] = self.folder.last_sha256
         out.update(status=result.status, iterations=result.iterations,
                    solve_time_s=round(result.solve_time_s, 3), warm_started=warm is not None,
-                   ipopt_attempts=[dict(a) for a in result.attempts],
+                   ipopt_attempts=[dict(a) for a in history],
                    **{k: v for k, v in result.energy.items() if np.isfinite(v)})
         if attrs is not None:
             attrs.update(out)
@@ -181,4 +208,13 @@ class LapTimeEvaluator:
             # violation 1.0: a flag, not a measure (the solve result does not carry IPOPT's
             # final primal infeasibility); the value is the last iterate's lap time
             raise Infeasible(f"IPOPT: {result.status}", value=result.lap_time_s, violation=1.0)
-        raise SolveFailed(f"IPOPT: {result.status} after {result.iterations} iterations")
+        raise SolveFailed(f"IPOPT: {self._last_status(history)} after {result.iterations} "
+                          "iterations")
+
+    @staticmethod
+    def _last_status(history: list) -> str:
+        """The last IPOPT run's status, with the watch's reason when it stopped the run."""
+        if not history:
+            return "no run"
+        last = history[-1]
+        return last["status"] + (f" ({last['stopped']})" if last.get("stopped") else "")

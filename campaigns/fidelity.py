@@ -5,9 +5,10 @@
 * ``"coarse"``: the 14-DOF minimum-lap-time solve on a mesh twice as coarse as the campaign's
   (same model, track and tolerances), warm-started from the nearest coarse solve this process
   made before when it lies within ``NEAR`` (root-mean-square distance in the unit box), else
-  cold from the QSS guess (also the retry of a failed solve): a far design's solution can be
-  a worse start than the QSS guess, and the random start design then costs what it costs cold
-  (Norisring, 8 variables, its 9 designs: 86 s against 88 s cold). Near the optimum the warm
+  cold from the QSS guess (also the solve's own retry after a failed warm start): a far
+  design's solution can be a worse start than the QSS guess, and the random start design
+  then costs what it costs cold (Norisring, 8 variables, its 9 designs: 86 s against 88 s
+  cold). Near the optimum the warm
   coarse solves of a campaign took 3-7 s where the cold ones of an otherwise equal campaign
   took 6-12 s (two campaigns side by side in each case).
 
@@ -61,9 +62,8 @@ def cheap_lap(spec: CampaignSpec, fidelity: str):
             dist, warm = min(((float(np.linalg.norm(v - u)), r) for v, r in solved),
                              key=lambda dr: dr[0], default=(math.inf, None))
             warm = warm if dist <= NEAR * math.sqrt(len(u)) else None
+            # a warm start that fails is followed by a cold one inside the solve (its ladder)
             result = problem.solve(design, warm_start=warm)
-            if not result.success and warm is not None:  # the retry starts cold
-                result = problem.solve(design)
             if not result.success:
                 return math.nan
             solved.append((u, result))

@@ -26,8 +26,8 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     spacing = 20.0                     # mesh [m]
     scheme = "hermite-simpson"
     tol = 1e-6
-    time_limit_s = 600                 # per solve (IPOPT's wall-time limit; the worker kills a
-                                       # solve that overruns it by a grace period)
+    time_limit_s = 600                 # per trial: all its attempts and IPOPT runs together
+                                       # (the worker kills one that overruns it by a grace)
     lease_s = 60                       # a running solve's lease, renewed every lease_s / 3;
                                        # an expired lease marks the worker dead
     coarse_to_fine = false             # first solve of each worker on a 2x coarser mesh

@@ -9,7 +9,7 @@ from optuna.trial import TrialState
 from surrogates import gradient_column
 
 __all__ = ["trials_frame", "surrogate_box", "training_frame", "pareto_front", "TARGET",
-           "ENERGY_COLUMNS"]
+           "ENERGY_COLUMNS", "attempt_log"]
 
 TARGET = "lap_time"
 ENERGY_COLUMNS = ("energy_per_lap_mj", "regenerated_share", "losses_mj", "budget_mj",
@@ -46,6 +46,9 @@ def trials_frame(study, spec) -> pd.DataFrame:
                   "resolve_of"):
             if k in t.user_attrs:
                 row[k.replace("chicane:", "")] = t.user_attrs[k]
+        runs = t.user_attrs.get("ipopt_attempts")
+        if runs:  # every IPOPT run of every attempt, in order
+            row["attempt_log"] = attempt_log(runs)
         for k in ENERGY_COLUMNS:  # every solve's energy (fullmodel.energy)
             if k in t.user_attrs:
                 row[k] = t.user_attrs[k]
@@ -53,6 +56,22 @@ def trials_frame(study, spec) -> pd.DataFrame:
             row[gradient_column(TARGET, n)] = g
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def attempt_log(runs) -> str:
+    """The IPOPT runs of a trial as one cell: ``layer:start[/coarse] status iterations it
+    seconds s [watch's reason]`` per run, ``; ``-separated (layer 1 is the loop's retry)."""
+    cells = []
+    for r in runs:
+        where = f"{r.get('layer', 0)}:{r.get('start', '?')}"
+        if r.get("mesh") == "coarse":
+            where += "/coarse"
+        cell = (f"{where} {r.get('status', '?')} {r.get('iterations', -1)} it "
+                f"{r.get('seconds', 0):g} s")
+        if r.get("stopped"):
+            cell += f" [{r['stopped']}]"
+        cells.append(cell)
+    return "; ".join(cells)
 
 
 def pareto_front(frame: pd.DataFrame, energy: str = "energy_per_lap_mj") -> pd.DataFrame:

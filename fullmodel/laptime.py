@@ -71,6 +71,7 @@ from fullmodel.qss import envelope, qss_lap
 from fullmodel.simulation import static_equilibrium
 from fullmodel.track import Track, load_track
 from fullmodel.vehicle import CATALOGUE, Vehicle
+from fullmodel.watch import AttemptWatch, stall_cap
 
 __all__ = [
     "LapTimeProblem",
@@ -151,10 +152,13 @@ class LapTimeResult:
     ``attempts`` records every IPOPT run of the solve (barrier strategy, warm or cold start,
     what it started from: ``start`` = "warm" (the neighbour's primal-dual solution),
     "neighbour" (its trajectory) or "qss"; ``distance``, the neighbour's largest design change
-    as a share of the catalogue range; status, iterations, seconds): a warm start past its
-    cap is followed by a cold one, with ``mu_strategy="adaptive"`` a failed run is retried
-    with the monotone update, and ``iterations`` / ``solve_time_s`` are the totals over all
-    runs, so a long failing first attempt is visible."""
+    as a share of the catalogue range; status, iterations, seconds; ``stopped``, why the
+    watch ended the run early, else None: :mod:`fullmodel.watch`). The start ladder: a warm
+    start that fails is followed by a cold one from the QSS guess, a cold one that fails by
+    the neighbour's trajectory (at any distance), and with ``mu_strategy="adaptive"`` a failed
+    run by the monotone update; one time limit (``solve(time_limit_s=...)``) bounds them all,
+    and ``iterations`` / ``solve_time_s`` are the totals over all runs, so a long failing
+    first attempt is visible."""
 
     success: bool
     status: str
@@ -611,7 +615,12 @@ class LapTimeProblem:
             # the paper's method: IPOPT's finite-difference constraint Jacobian (on CasADi's
             # sparsity pattern); combine with hessian="limited-memory" as in section IV-C
             opts["ipopt.jacobian_approximation"] = "finite-difference-values"
+        # the watch (fullmodel.watch) stops a run past the call's deadline, past the cold cap
+        # or with a stalled objective; the solver keeps it alive
+        watch = AttemptWatch(nlp["x"].numel(), nlp["g"].numel(), nlp["p"].numel())
+        opts["iteration_callback"] = watch
         solver = ca.nlpsol("laptime", "ipopt", nlp, opts)
+        solver.watch = watch
         self._solvers[key] = (solver, layout)
         return self._solvers[key]
 
@@ -1306,11 +1315,14 @@ class LapTimeProblem:
         warm_start: LapTimeResult | None = None,
         *,
         energy_per_lap_mj: float | None = None,
+        time_limit_s: float | None = None,
     ) -> LapTimeResult:
         """Minimum lap time for ``design`` (missing names take the vehicle's values);
         ``energy_per_lap_mj`` changes the budget of an energy-limited problem for this solve
-        (the NLP is the same, only a bound moves)."""
-        return self._run(design or {}, (), {}, warm_start, self._budget(energy_per_lap_mj))
+        (the NLP is the same, only a bound moves); ``time_limit_s`` bounds all the solve's
+        attempts together (default ``max_wall_time``)."""
+        budget = self._budget(energy_per_lap_mj)
+        return self._run(design or {}, (), {}, warm_start, budget, time_limit_s)
 
     def _budget(self, value) -> float | None:
         if value is None:
@@ -1330,8 +1342,10 @@ class LapTimeProblem:
         warm_start: LapTimeResult | None = None,
         *,
         energy_per_lap_mj: float | None = None,
+        time_limit_s: float | None = None,
     ) -> LapTimeResult:
-        """Solve with the design variables ``free`` as bounded decision variables (eq. 59)."""
+        """Solve with the design variables ``free`` as bounded decision variables (eq. 59);
+        ``time_limit_s`` as for :meth:`solve`."""
         free = tuple(free)
         for name in free:
             if name not in self.design_variables:
@@ -1349,7 +1363,8 @@ class LapTimeProblem:
                     f"but got low={lo}, high={hi}"
                 )
             box[name] = (lo, hi)
-        return self._run(design or {}, free, box, warm_start, self._budget(energy_per_lap_mj))
+        budget = self._budget(energy_per_lap_mj)
+        return self._run(design or {}, free, box, warm_start, budget, time_limit_s)
 
     def _warm_cap(self) -> int:
         """Iteration cap of a warm start: half the median iteration count of this problem's
@@ -1373,7 +1388,7 @@ class LapTimeProblem:
             w0, _ = self._qss_guess(layout, p)
         return np.concatenate([w0, [p[self.design_variables.index(f)] for f in free]])
 
-    def _run(self, design, free, box, warm_start, budget=None) -> LapTimeResult:
+    def _run(self, design, free, box, warm_start, budget=None, time_limit_s=None) -> LapTimeResult:
         p = self.model.params(design)
         solver, layout = self._solver_for(free)
         self._active_budget = budget  # the guesses scale their energy state to it
@@ -1437,10 +1452,16 @@ class LapTimeProblem:
             # 29-44 from the QSS guess)
             w0 = self._cold_start(layout, p, free, None)
         t0 = time.perf_counter()
+        limit = self.options["max_wall_time"] if time_limit_s is None else float(time_limit_s)
+        deadline = t0 + limit  # one budget for every attempt of this call
         attempts = []
 
         def attempt(run, mu_strategy, x0, duals, start):
             ta = time.perf_counter()
+            # a cold run is capped at a few times the problem's typical count (fullmodel.watch);
+            # a warm one has its own cap (_warm_cap); both stop at the call's deadline
+            cold_cap = stall_cap(self._cold_iterations, self.options["max_iter"])
+            run.watch.arm(deadline, self.options["max_iter"] if duals else cold_cap)
             out = run(
                 x0=np.clip(x0, lbx, ubx),
                 p=p,
@@ -1460,25 +1481,38 @@ class LapTimeProblem:
                     status=st.get("return_status", "unknown"),
                     iterations=int(st.get("iter_count", -1)),
                     seconds=round(time.perf_counter() - ta, 3),
+                    stopped=run.watch.reason,
                 )
             )
             if not duals and st.get("success", False):
                 self._cold_iterations.append(int(st.get("iter_count", 0)))
             return out, st
 
-        sol, stats = attempt(solver, self.options["mu_strategy"], w0, duals, start)
-        if not stats.get("success", False) and duals:
+        def next_rung():  # the last attempt failed and the call has time left
+            return not stats.get("success", False) and time.perf_counter() < deadline
+
+        mu = self.options["mu_strategy"]
+        sol, stats = attempt(solver, mu, w0, duals, start)
+        tried = {start}
+        if duals and next_rung():
             # a warm start that fails or runs past its cap (_warm_cap; a typical one takes
             # 3-8 iterations) is abandoned early: solve cold from the QSS guess instead
             solver, layout = self._solver_for(free)
-            sol, stats = attempt(
-                solver,
-                self.options["mu_strategy"],
-                self._cold_start(layout, p, free, None),
-                {},
-                "qss",
-            )
-        if not stats.get("success", False) and self.options["mu_strategy"] == "adaptive":
+            sol, stats = attempt(solver, mu, self._cold_start(layout, p, free, None), {}, "qss")
+            tried.add("qss")
+        if (
+            warm_start is not None
+            and "neighbour" not in tried
+            and warm_start.track == self.track.name
+            and next_rung()
+        ):
+            # a cold start from the QSS guess that stalled: the neighbour's trajectory, at any
+            # distance (a start with another operating point, not the same one again)
+            solver, layout = self._solver_for(free)
+            x0 = self._cold_start(layout, p, free, warm_start)
+            sol, stats = attempt(solver, mu, x0, {}, "neighbour")
+            tried.add("neighbour")
+        if mu == "adaptive" and next_rung():
             # the adaptive barrier update is faster but not always robust (OCP_NOTES):
             # retry once, cold (neighbour's trajectory or QSS guess), with the monotone update
             retry, _ = self._solver_for(free, mu_strategy="monotone")

@@ -398,8 +398,13 @@ def test_ipopt_wall_time_limit_is_a_failed_trial_with_the_reason(tmp_path):
     study = study_of(root)
     assert [t.state for t in study.trials] == [TrialState.FAIL] * 2
     for t in study.trials:
-        assert "Maximum_WallTime_Exceeded" in t.user_attrs["fail_reason"]
+        # the first attempt ran into the limit (IPOPT's wall time or the watch's deadline,
+        # whichever checks first), and the loop's retry was refused: the limit is the trial's
+        reason = t.user_attrs["fail_reason"]
+        assert "Maximum_WallTime_Exceeded" in reason or "deadline" in reason, reason
+        assert "no retry" in reason and "of the trial's 0.3 s limit left" in reason, reason
         assert t.user_attrs["attempts"] == 2
+        assert {r["layer"] for r in t.user_attrs["ipopt_attempts"]} == {0}
 
 
 def _tree(root: Path) -> dict:

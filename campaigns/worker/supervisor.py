@@ -93,7 +93,12 @@ class _Supervisor:
                         self.inflight[n] = {"number": n, "trial_id": int(words[2]),
                                             "attempt": 0, "since": now, "renewed": now}
                     elif words[0] == "SOLVE" and int(words[1]) in self.inflight:
-                        self.inflight[int(words[1])].update(attempt=int(words[2]), since=now)
+                        # the trial's clock starts at its first attempt: a retry runs on what
+                        # the first attempt left of the time limit, not on a new one
+                        cur = self.inflight[int(words[1])]
+                        cur["attempt"] = int(words[2])
+                        if cur["attempt"] == 0:
+                            cur["since"] = now
                     elif words[0] == "WAIT":
                         for cur in self.inflight.values():
                             cur["since"] = now  # waiting for the storage: the clock restarts
@@ -241,8 +246,9 @@ class _Supervisor:
                     self.child.wait()
                     for cur in overdue:
                         self._fail_current(cur, (
-                            f"solve exceeded its time limit: attempt {cur['attempt']} ran "
-                            f"{now - cur['since']:.0f} s, limit {spec.time_limit_s:g} s + "
+                            f"solve exceeded its time limit: its attempts ran "
+                            f"{now - cur['since']:.0f} s (now attempt {cur['attempt']}), limit "
+                            f"{spec.time_limit_s:g} s + "
                             f"{grace:g} s grace; the solver process was killed"), requeue=False)
                         with self.lock:
                             self.inflight.pop(cur["number"], None)
