@@ -88,6 +88,7 @@ def run(circuit: str, mounting: str, n: int, time_limit: float) -> list[dict]:
     problem = None
     rows = []
     solved: list[tuple[np.ndarray, Path]] = []  # (unit design, stem of its cold result)
+    row_ok = False
     for i, design in enumerate(points):
         folder = OUT / circuit / mounting / f"{i:03d}"
         folder.mkdir(parents=True, exist_ok=True)
@@ -109,12 +110,13 @@ def run(circuit: str, mounting: str, n: int, time_limit: float) -> list[dict]:
                     )
                 warm = None
                 if kind == "warm":
-                    if not solved:
+                    before = [(u, stem) for u, stem in solved[:-1]] if row_ok else solved
+                    if not before:
                         continue  # the first design has no neighbour
-                    dist = [float(np.linalg.norm(unit[i] - u)) for u, _ in solved]
+                    dist = [float(np.linalg.norm(unit[i] - u)) for u, _ in before]
                     j = int(np.argmin(dist))
-                    warm = fm.LapTimeResult.load(solved[j][1])
-                    raw = np.load(solved[j][1].with_suffix(".npz"))
+                    warm = fm.LapTimeResult.load(before[j][1])
+                    raw = np.load(before[j][1].with_suffix(".npz"))
                     warm.raw = {k: raw[k] for k in raw.files}
                 t0 = time.perf_counter()
                 r = problem.solve(design, warm_start=warm, time_limit_s=time_limit)
@@ -128,8 +130,10 @@ def run(circuit: str, mounting: str, n: int, time_limit: float) -> list[dict]:
                 print(f"{circuit} {mounting} {i:3d} {kind}: {r.status} {r.iterations} it "
                       f"{row['seconds']:.1f} s", flush=True)
             rows.append(row)
-            if kind == "cold" and row["success"]:
-                solved.append((unit[i], folder / "cold_result"))
+            if kind == "cold":
+                row_ok = row["success"]  # the design itself is not its own neighbour
+                if row_ok:
+                    solved.append((unit[i], folder / "cold_result"))
     return rows
 
 

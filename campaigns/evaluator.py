@@ -180,8 +180,9 @@ class LapTimeEvaluator:
             warm = first if first.success else None
             left = self.spec.time_limit_s - (time.monotonic() - started)
         self.stats["warm" if warm is not None else "cold"] += 1
+        # attempt 0 has the loop's retry behind it: its last run gives up at the stall cap
         result = problem.solve(design, warm_start=warm, energy_per_lap_mj=budget,
-                               time_limit_s=max(left, 1.0))
+                               time_limit_s=max(left, 1.0), fallback=attempt == 0)
         history.extend(dict(a, layer=attempt) for a in result.attempts)
         extra = {"structural": structural, "spacing": self.spec.spacing, "attempt": attempt,
                  "warm_started": warm is not None, "trial_attempts": list(history)}

@@ -1316,13 +1316,16 @@ class LapTimeProblem:
         *,
         energy_per_lap_mj: float | None = None,
         time_limit_s: float | None = None,
+        fallback: bool = False,
     ) -> LapTimeResult:
         """Minimum lap time for ``design`` (missing names take the vehicle's values);
         ``energy_per_lap_mj`` changes the budget of an energy-limited problem for this solve
         (the NLP is the same, only a bound moves); ``time_limit_s`` bounds all the solve's
-        attempts together (default ``max_wall_time``)."""
+        attempts together (default ``max_wall_time``); ``fallback``: the caller has a start
+        of its own to try after a failure, so the last run of the ladder gives up at the
+        stall cap too (without it the last run may go on to ``max_iter``)."""
         budget = self._budget(energy_per_lap_mj)
-        return self._run(design or {}, (), {}, warm_start, budget, time_limit_s)
+        return self._run(design or {}, (), {}, warm_start, budget, time_limit_s, fallback)
 
     def _budget(self, value) -> float | None:
         if value is None:
@@ -1388,11 +1391,36 @@ class LapTimeProblem:
             w0, _ = self._qss_guess(layout, p)
         return np.concatenate([w0, [p[self.design_variables.index(f)] for f in free]])
 
-    def _run(self, design, free, box, warm_start, budget=None, time_limit_s=None) -> LapTimeResult:
+    def _run(
+        self, design, free, box, warm_start, budget=None, time_limit_s=None, fallback=False
+    ) -> LapTimeResult:
+        """One solve: its start (:meth:`_start`), the ladder of IPOPT runs behind it
+        (:meth:`_ladder`) within ``time_limit_s``, and the result (:meth:`_result`)."""
         p = self.model.params(design)
         solver, layout = self._solver_for(free)
         self._active_budget = budget  # the guesses scale their energy state to it
         lbx, ubx = self._bounds(layout, free, box, budget)
+        start, solver, layout, w0, duals, distance = self._start(
+            free, p, layout, lbx, solver, warm_start, budget
+        )
+        t0 = time.perf_counter()
+        limit = self.options["max_wall_time"] if time_limit_s is None else float(time_limit_s)
+        sol, stats, solver, layout, attempts = self._ladder(
+            free, p, lbx, ubx, solver, layout, w0, duals, start, distance, warm_start,
+            deadline=t0 + limit,  # one budget for every attempt of this call
+            fallback=fallback,
+        )
+        elapsed = time.perf_counter() - t0
+        return self._result(
+            free, p, lbx, ubx, solver, layout, sol, stats, attempts, elapsed, budget
+        )
+
+    def _start(self, free, p, layout, lbx, solver, warm_start, budget):
+        """Where the first IPOPT run starts: ``(kind, solver, layout, x0, duals,
+        distance)``, kind "warm" (a near neighbour's primal-dual solution on this mesh),
+        "neighbour" (a near design's trajectory on another mesh) or "qss"; ``distance`` is the
+        neighbour's largest design change as a share of its catalogue range (a budget change
+        counts as its share of the budget)."""
         duals = {}
         raw = getattr(warm_start, "raw", None) or {}
         same_mesh = (
@@ -1451,17 +1479,23 @@ class LapTimeProblem:
             # powertrain variables, far Sobol designs: 24-65 iterations from the neighbour,
             # 29-44 from the QSS guess)
             w0 = self._cold_start(layout, p, free, None)
-        t0 = time.perf_counter()
-        limit = self.options["max_wall_time"] if time_limit_s is None else float(time_limit_s)
-        deadline = t0 + limit  # one budget for every attempt of this call
+        return start, solver, layout, w0, duals, distance
+
+    def _ladder(self, free, p, lbx, ubx, solver, layout, w0, duals, start, distance,
+                warm_start, *, deadline, fallback=False):
+        """The IPOPT runs of one solve until one succeeds or ``deadline`` passes: the first
+        from ``w0``, then the ladder (class docstring of :class:`LapTimeResult`); returns
+        ``(sol, stats, solver, layout, attempts)`` of the last run."""
         attempts = []
 
-        def attempt(run, mu_strategy, x0, duals, start):
+        def attempt(run, mu_strategy, x0, duals, start, last):
             ta = time.perf_counter()
-            # a cold run is capped at a few times the problem's typical count (fullmodel.watch);
-            # a warm one has its own cap (_warm_cap); both stop at the call's deadline
-            cold_cap = stall_cap(self._cold_iterations, self.options["max_iter"])
-            run.watch.arm(deadline, self.options["max_iter"] if duals else cold_cap)
+            # a cold run with a rung after it is capped at a few times the problem's typical
+            # count (fullmodel.watch); the last one may use IPOPT's max_iter; a warm one has
+            # its own cap (_warm_cap); all stop at the call's deadline
+            max_iter = self.options["max_iter"]
+            cap = max_iter if duals or last else stall_cap(self._cold_iterations, max_iter)
+            run.watch.arm(deadline, cap)
             out = run(
                 x0=np.clip(x0, lbx, ubx),
                 p=p,
@@ -1488,43 +1522,43 @@ class LapTimeProblem:
                 self._cold_iterations.append(int(st.get("iter_count", 0)))
             return out, st
 
-        def next_rung():  # the last attempt failed and the call has time left
-            return not stats.get("success", False) and time.perf_counter() < deadline
-
         mu = self.options["mu_strategy"]
-        sol, stats = attempt(solver, mu, w0, duals, start)
-        tried = {start}
-        if duals and next_rung():
-            # a warm start that fails or runs past its cap (_warm_cap; a typical one takes
-            # 3-8 iterations) is abandoned early: solve cold from the QSS guess instead
+        near = warm_start is not None and warm_start.track == self.track.name
+        # the rungs after the first run, each tried while the runs before failed and the
+        # call has time left: a failed warm start -> cold from the QSS guess; a failed cold
+        # one -> the neighbour's trajectory at any distance (another operating point, not the
+        # same start again); with the adaptive barrier -> the monotone one (OCP_NOTES: the
+        # adaptive update is faster but not always robust)
+        rungs = ["qss"] if duals else []
+        if near and start != "neighbour":
+            rungs.append("neighbour")
+        if mu == "adaptive":
+            rungs.append("monotone")
+
+        def run_rung(kind):
+            nonlocal solver, layout
+            if kind == "monotone":
+                retry, _ = self._solver_for(free, mu_strategy="monotone")
+                again = warm_start if start == "neighbour" else None
+                x0 = self._cold_start(layout, p, free, again)
+                name = "neighbour" if again is not None else "qss"
+                return attempt(retry, "monotone", x0, {}, name, last=kind == final)
             solver, layout = self._solver_for(free)
-            sol, stats = attempt(solver, mu, self._cold_start(layout, p, free, None), {}, "qss")
-            tried.add("qss")
-        if (
-            warm_start is not None
-            and "neighbour" not in tried
-            and warm_start.track == self.track.name
-            and next_rung()
-        ):
-            # a cold start from the QSS guess that stalled: the neighbour's trajectory, at any
-            # distance (a start with another operating point, not the same one again)
-            solver, layout = self._solver_for(free)
-            x0 = self._cold_start(layout, p, free, warm_start)
-            sol, stats = attempt(solver, mu, x0, {}, "neighbour")
-            tried.add("neighbour")
-        if mu == "adaptive" and next_rung():
-            # the adaptive barrier update is faster but not always robust (OCP_NOTES):
-            # retry once, cold (neighbour's trajectory or QSS guess), with the monotone update
-            retry, _ = self._solver_for(free, mu_strategy="monotone")
-            again = warm_start if start == "neighbour" else None
-            sol, stats = attempt(
-                retry,
-                "monotone",
-                self._cold_start(layout, p, free, again),
-                {},
-                "neighbour" if again is not None else "qss",
-            )
-        elapsed = time.perf_counter() - t0
+            x0 = self._cold_start(layout, p, free, warm_start if kind == "neighbour" else None)
+            return attempt(solver, mu, x0, {}, kind, last=kind == final)
+
+        final = None if fallback else (rungs[-1] if rungs else start)
+        sol, stats = attempt(solver, mu, w0, duals, start, last=not rungs and not fallback)
+        for kind in rungs:
+            if stats.get("success", False) or time.perf_counter() >= deadline:
+                break
+            sol, stats = run_rung(kind)
+        return sol, stats, solver, layout, attempts
+
+    def _result(self, free, p, lbx, ubx, solver, layout, sol, stats, attempts, elapsed, budget):
+        """The :class:`LapTimeResult` of the last IPOPT run: the design gradient (envelope
+        theorem, or the lap's own share through the KKT system when smoothed), trajectory,
+        lap, energy (and dT/dE when energy-limited)."""
         status = stats.get("return_status", "unknown")
         success = bool(stats.get("success", False))
         w = np.asarray(sol["x"]).ravel()

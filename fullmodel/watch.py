@@ -87,7 +87,7 @@ class AttemptWatch(ca.Callback):
         self._objective.append(f)
         if time.perf_counter() >= self.deadline:
             self.reason = "deadline: the solve's time limit is spent"
-        elif self.iterations > self.cap:
+        elif self.iterations - 1 > self.cap:  # the first call is IPOPT's iteration 0
             self.reason = f"stall: past {self.cap} iterations"
         elif len(self._objective) > STALL_WINDOW:
             window = self._objective[-STALL_WINDOW - 1 :]

@@ -55,8 +55,8 @@ def test_watch_stops_a_stalled_objective_a_run_past_its_cap_and_one_past_its_dea
     assert not any(_feed(w, converging))
     assert w.reason is None
 
-    w.arm(math.inf, 5)
-    assert _feed(w, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]) == [0, 0, 0, 0, 0, 1]
+    w.arm(math.inf, 5)  # the first call is IPOPT's iteration 0: iteration 6 is past the cap
+    assert _feed(w, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]) == [0, 0, 0, 0, 0, 0, 1]
     assert w.reason == "stall: past 5 iterations"
     w.arm(0.0, 10**6)  # a deadline in the past
     assert _feed(w, [1.0]) == [1]
@@ -82,13 +82,15 @@ def short_problem():
 
 def test_a_solve_that_stalls_on_every_rung_records_each_and_fails(short_problem, monkeypatch):
     """With the cold cap forced to 3 iterations every cold run stalls: a far design's solve
+    (``fallback``: the caller has a start of its own after it, so the last run is capped too)
     tries the QSS guess, then the far neighbour's trajectory, and fails, with both runs in
-    its attempts (start, status, the watch's reason, iterations)."""
+    its attempts (start, status, the watch's reason, iterations). Without ``fallback`` the
+    last run may go on to IPOPT's own limit, and here it solves."""
     problem, first = short_problem
     monkeypatch.setattr(watch_module, "STALL_FACTOR", 0)
     monkeypatch.setattr(watch_module, "STALL_FLOOR", 3)
     # 11.5 is 56% of gear_ratio's catalogue range from 7.0: too far for a warm start
-    r = problem.solve({"gear_ratio": 11.5}, warm_start=first)
+    r = problem.solve({"gear_ratio": 11.5}, warm_start=first, fallback=True)
     assert not r.success
     assert [a["start"] for a in r.attempts] == ["qss", "neighbour"]
     for a in r.attempts:
@@ -96,6 +98,9 @@ def test_a_solve_that_stalls_on_every_rung_records_each_and_fails(short_problem,
         assert a["stopped"] == "stall: past 3 iterations"
         assert a["iterations"] <= 4
     assert r.iterations == sum(a["iterations"] for a in r.attempts)
+    last = problem.solve({"gear_ratio": 11.5}, warm_start=first)
+    assert last.success and [a["start"] for a in last.attempts] == ["qss", "neighbour"]
+    assert last.attempts[1]["stopped"] is None
 
 
 def test_one_time_limit_bounds_every_attempt_of_a_solve(short_problem):
