@@ -405,6 +405,9 @@ def test_ipopt_wall_time_limit_is_a_failed_trial_with_the_reason(tmp_path):
         assert "no retry" in reason and "of the trial's 0.3 s limit left" in reason, reason
         assert t.user_attrs["attempts"] == 2
         assert {r["layer"] for r in t.user_attrs["ipopt_attempts"]} == {0}
+        # the limit is the trial's: its runs together stay within it, give or take the one
+        # iteration (well under a second on this short track) at which the watch checks
+        assert sum(r["seconds"] for r in t.user_attrs["ipopt_attempts"]) <= 0.3 + 5.0
 
 
 def _tree(root: Path) -> dict:
