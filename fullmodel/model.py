@@ -136,7 +136,10 @@ class ModelOptions:
     fz_smoothing [N]: width of the smooth floor of the tire normal load at 0;
     tire_low_load_blend: the Magic Formula's C2 blend of TNO's low-load factors of Mx and My
     across FZMIN, as a share of FZMIN (:class:`fullmodel.tire.Regularisation`; 0 is MF-Tyre's
-    kink, on which an optimiser's iterate can cycle); drag_speed_smoothing
+    kink, on which an optimiser's iterate can cycle); bump_stops: each corner's progressive
+    bump and rebound stops past 75% of its kinematic tables' jounce range
+    (:func:`fullmodel.suspension.bump_stop`; False: the paper's suspension, with no travel
+    limit, where very soft springs leave the tables); drag_speed_smoothing
     [m/s]: drag ~ vx sqrt(vx^2 + eps^2); table_jounce_margin: the anti-roll table spans this many
     times the kinematic tables' jounce range; brake_speed_smoothing [rad/s]: friction torque
     ~ tanh(omega / eps); reaction_torque: ``"physical"`` or ``"paper-eq35"`` (where the tire
@@ -161,6 +164,7 @@ class ModelOptions:
     slip_speed_floor: float = 0.5
     fz_smoothing: float = 1.0
     tire_low_load_blend: float = 0.1
+    bump_stops: bool = True
     drag_speed_smoothing: float = 0.1
     table_jounce_margin: float = 2.0
     brake_speed_smoothing: float = 0.1
@@ -433,6 +437,11 @@ class VehicleModel:
             corner.AxleTables.of(v.kinematics_rear),
         )
         self.steer_range = self._tables[0].steer_range
+        # the jounce range the kinematic tables span, front and rear (the stops' travel)
+        self._travel = [
+            min(abs(k.camber.jounce[0]), abs(k.camber.jounce[-1]))
+            for k in (v.kinematics_front, v.kinematics_rear)
+        ]
         margin = self.options.table_jounce_margin
         self._arb = [
             suspension.antiroll_table(
@@ -648,6 +657,7 @@ class VehicleModel:
                 q["damping"][a] * q["damping_scale"][a],
                 D,
                 D_rate,
+                self._travel[a] if opt.bump_stops else None,
             )
             pe += sd.energy
             powers["damper"] += -sd.damper * D_rate
