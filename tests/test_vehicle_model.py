@@ -304,3 +304,50 @@ def test_bad_inputs_name_the_field(car, model):
         fm.VehicleModel(car, ["mounting"])
     with pytest.raises(UnknownNameError, match="unknown manoeuvre 'step_stear'"):
         fm.simulate(model, "step_stear")
+
+
+def test_bump_stops_hold_the_corner_inside_its_tables_and_store_what_they_push():
+    """The stops engage at 75% of the kinematic tables' jounce range: below that the corner's
+    force is the paper's spring and damper exactly; beyond, the stop's force is the slope of
+    its stored energy (to 1e-9, symbolic), rises C2 from the engagement (force, rate and its
+    derivative 0 there) to 5 kN at the tables' edge, and acts in rebound with the opposite
+    sign; the model adds it to the corner's suspension force."""
+    import casadi as ca
+
+    from fullmodel.suspension import STOP_ENGAGE, bump_stop
+
+    travel = 0.04
+    d = ca.SX.sym("d")
+    force, energy = bump_stop(d, travel)
+    f = ca.Function("f", [d], [force, ca.gradient(energy, d), ca.jacobian(force, d),
+                               ca.jacobian(ca.jacobian(force, d), d)])
+    d0 = STOP_ENGAGE * travel
+    for x in (0.0, 0.5 * d0, d0 - 1e-9, -d0 + 1e-9):
+        assert all(float(v) == 0.0 for v in f(x))
+    for x in (d0 + 1e-4, 0.035, travel, 0.05, -0.035, -travel):
+        F, dV, _, _ = (float(v) for v in f(x))
+        assert F == pytest.approx(dV, rel=1e-9)
+    assert float(f(travel)[0]) == pytest.approx(5000.0, rel=1e-12)
+    assert float(f(-travel)[0]) == pytest.approx(-5000.0, rel=1e-12)
+    # C2 at the engagement: past it by x the rate is 3 k3 x^2 and its slope 6 k3 x, both
+    # vanishing as x -> 0 (k3 = 5 kN / (10 mm)^3)
+    k3 = 5000.0 / (travel - d0) ** 3
+    for x in (1e-6, 1e-4):
+        _, _, k, dk = (float(v) for v in f(d0 + x))
+        assert k == pytest.approx(3 * k3 * x * x, rel=1e-6)
+        assert dk == pytest.approx(6 * k3 * x, rel=1e-6)
+
+    car = fm.load_vehicle()
+    with_stops = fm.VehicleModel(car)
+    without = fm.VehicleModel(car, options=ModelOptions(bump_stops=False))
+    names = list(fm.SIGNAL_NAMES)
+    u = np.zeros(len(with_stops.control_names))
+    for lift, expected in ((0.020, 0.0), (0.038, float(f(0.038)[0]))):
+        x = with_stops.design_state(20.0)
+        x[STATE_NAMES.index("z_fr")] += lift
+        a = np.asarray(with_stops.signals(x, u, with_stops.p0)).ravel()
+        b = np.asarray(without.signals(x, u, without.p0)).ravel()
+        assert a[names.index("jounce_fr")] == pytest.approx(lift, rel=1e-9)
+        diff = a[names.index("suspension_force_fr")] - b[names.index("suspension_force_fr")]
+        assert diff == pytest.approx(expected, rel=1e-9, abs=1e-9)
+        assert a[names.index("suspension_force_fl")] == b[names.index("suspension_force_fl")]
