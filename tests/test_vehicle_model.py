@@ -131,7 +131,11 @@ def test_newton_euler_detects_the_printed_eq35(car):
     free-body one by exactly the twice-counted sum |Fx| r / J_yy (1e-4: the unsprung masses'
     share of the pitch inertia, measured 1e-5), and at random states the two disagree by 2-9e-3
     of the largest acceleration, 1e6 times the physical form's tolerance."""
-    model = fm.VehicleModel(car, options=ModelOptions(reaction_torque="paper-eq35"))
+    # the paper's model, as printed: no bump stops either (the random states below reach
+    # 45 mm of jounce, where the stops' kilonewtons would set the scale of the comparison)
+    model = fm.VehicleModel(
+        car, options=ModelOptions(reaction_torque="paper-eq35", bump_stops=False)
+    )
     eq = fm.static_equilibrium(model, 30.0)
     x, u = eq.state.copy(), np.zeros(6)
     radius = x[20:24]
