@@ -110,7 +110,7 @@ def run(circuit: str, mounting: str, n: int, time_limit: float) -> list[dict]:
                     )
                 warm = None
                 if kind == "warm":
-                    before = [(u, stem) for u, stem in solved[:-1]] if row_ok else solved
+                    before = solved[:-1] if row_ok else solved
                     if not before:
                         continue  # the first design has no neighbour
                     dist = [float(np.linalg.norm(unit[i] - u)) for u, _ in before]

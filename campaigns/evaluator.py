@@ -62,7 +62,7 @@ class LapTimeEvaluator:
         self.stats = {"warm": 0, "cold": 0, "corrupt": 0}
         self.last_save_s = 0.0
         self._bad: set[str] = set()  # stems found corrupted: never a warm start again
-        self._trial_clock: dict = {}  # the trial being solved: its start and its IPOPT runs
+        self._trial: tuple = (None, 0.0, [])  # the trial being solved: key, start, IPOPT runs
 
     # -- problems ------------------------------------------------------------------------------
     def problem_for(self, structural: dict, spacing: float | None = None):
@@ -161,9 +161,9 @@ class LapTimeEvaluator:
         structural, design, budget = self.split(params)
         problem = self.problem_for(structural)
         key = stem if stem is not None else id(params)
-        if attempt == 0 or key not in self._trial_clock:
-            self._trial_clock = {key: (time.monotonic(), [])}
-        started, history = self._trial_clock[key]
+        if attempt == 0 or self._trial[0] != key:
+            self._trial = (key, time.monotonic(), [])
+        _, started, history = self._trial
         left = self.spec.time_limit_s - (time.monotonic() - started)
         if attempt > 0 and left < self.RETRY_MIN_SHARE * self.spec.time_limit_s:
             raise SolveFailed(

@@ -8,9 +8,8 @@
   cold from the QSS guess (also the solve's own retry after a failed warm start): a far
   design's solution can be a worse start than the QSS guess, and the random start design
   then costs what it costs cold (Norisring, 8 variables, its 9 designs: 86 s against 88 s
-  cold). Near the optimum the warm
-  coarse solves of a campaign took 3-7 s where the cold ones of an otherwise equal campaign
-  took 6-12 s (two campaigns side by side in each case).
+  cold). Near the optimum the warm coarse solves of a campaign took 3-7 s where the cold ones
+  of an otherwise equal campaign took 6-12 s (two campaigns side by side in each case).
 
 Each returns the lap time [s], or NaN where it has none (a QSS lap that does not close, an
 unsolved coarse problem); the coarse one returns its gradient in the design variables too

@@ -437,20 +437,17 @@ class VehicleModel:
             corner.AxleTables.of(v.kinematics_rear),
         )
         self.steer_range = self._tables[0].steer_range
-        # the jounce range the kinematic tables span, front and rear (the stops' travel)
-        self._travel = [
-            min(abs(k.camber.jounce[0]), abs(k.camber.jounce[-1]))
+        # the jounce the kinematic tables span, front and rear: the stops engage inside the
+        # nearer edge; the anti-roll tables span a margin beyond the farther one
+        edges = [
+            (abs(k.camber.jounce[0]), abs(k.camber.jounce[-1]))
             for k in (v.kinematics_front, v.kinematics_rear)
         ]
+        self._travel = [min(e) for e in edges]
         margin = self.options.table_jounce_margin
         self._arb = [
-            suspension.antiroll_table(
-                bar.stiffness, margin * max(abs(k.camber.jounce[0]), abs(k.camber.jounce[-1]))
-            )
-            for bar, k in (
-                (v.antiroll_front, v.kinematics_front),
-                (v.antiroll_rear, v.kinematics_rear),
-            )
+            suspension.antiroll_table(bar.stiffness, margin * max(e))
+            for bar, e in zip((v.antiroll_front, v.antiroll_rear), edges, strict=True)
         ]
 
     def _chassis_equations(self, b: _Symbols):

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 
 import casadi as ca
 import numpy as np
@@ -59,7 +60,7 @@ class AttemptWatch(ca.Callback):
         self.deadline, self.cap = float(deadline), int(cap)
         self.iterations = 0
         self.reason: str | None = None
-        self._objective: list[float] = []
+        self._objective: deque[float] = deque(maxlen=STALL_WINDOW + 1)
 
     # casadi.Callback interface: the inputs are nlpsol's outputs
     def get_n_in(self):
@@ -90,8 +91,7 @@ class AttemptWatch(ca.Callback):
         elif self.iterations - 1 > self.cap:  # the first call is IPOPT's iteration 0
             self.reason = f"stall: past {self.cap} iterations"
         elif len(self._objective) > STALL_WINDOW:
-            window = self._objective[-STALL_WINDOW - 1 :]
-            spread = max(window) - min(window)
+            spread = max(self._objective) - min(self._objective)
             if math.isfinite(f) and spread <= STALL_RTOL * max(1.0, abs(f)):
                 self.reason = (
                     f"stall: objective unchanged to {STALL_RTOL:g} over {STALL_WINDOW} iterations"

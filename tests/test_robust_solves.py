@@ -148,7 +148,7 @@ def test_a_trial_retries_from_a_coarser_mesh_within_its_limit_and_keeps_every_ru
 
     # a retry with 5% of the limit left is refused at once, naming what is left
     stem2 = folder.solve_stem(1)
-    ev._trial_clock = {stem2: (time.monotonic() - 0.95 * 300, [])}
+    ev._trial = (stem2, time.monotonic() - 0.95 * 300, [])  # attempt 0 took 95% of it
     with pytest.raises(SolveFailed, match="no retry: 15 s of the trial's 300 s limit left"):
         ev.solve({"gear_ratio": 9.0}, attempt=1, stem=stem2, attrs={})
 

@@ -206,6 +206,23 @@ class _Supervisor:
         os.close(w)
         return child, r
 
+    def _kill_overdue(self, inflight: list, now: float, grace: float) -> None:
+        """Kill the solver process when a trial's attempts together overran the time limit
+        by ``grace`` (a hang the watch inside IPOPT cannot see), and fail those trials."""
+        limit = self.spec.time_limit_s
+        overdue = [c for c in inflight if now - c["since"] > limit + grace]
+        if not overdue:
+            return
+        self.child.kill()
+        self.child.wait()
+        for cur in overdue:
+            self._fail_current(cur, (
+                f"solve exceeded its time limit: its attempts ran {now - cur['since']:.0f} s "
+                f"(now attempt {cur['attempt']}), limit {limit:g} s + {grace:g} s grace; "
+                "the solver process was killed"), requeue=False)
+            with self.lock:
+                self.inflight.pop(cur["number"], None)
+
     def run(self) -> int:
         spec = self.spec
         grace = max(10.0, 0.25 * spec.time_limit_s)
@@ -240,18 +257,7 @@ class _Supervisor:
                         with self.lock:
                             if cur["number"] in self.inflight:
                                 self.inflight[cur["number"]]["renewed"] = now
-                overdue = [c for c in inflight if now - c["since"] > spec.time_limit_s + grace]
-                if overdue:
-                    self.child.kill()
-                    self.child.wait()
-                    for cur in overdue:
-                        self._fail_current(cur, (
-                            f"solve exceeded its time limit: its attempts ran "
-                            f"{now - cur['since']:.0f} s (now attempt {cur['attempt']}), limit "
-                            f"{spec.time_limit_s:g} s + "
-                            f"{grace:g} s grace; the solver process was killed"), requeue=False)
-                        with self.lock:
-                            self.inflight.pop(cur["number"], None)
+                self._kill_overdue(inflight, now, grace)
             code = self.child.wait()
             reader.join(timeout=5)
             err_reader.join(timeout=5)
