@@ -190,7 +190,8 @@ def speed(car, args):
             f"attempts {[(a['status'], a['iterations']) for a in w.attempts]}",
             flush=True,
         )
-        print(f"kernel cache entry: {problem._kernels.compiled} ({kernels.FLAGS})", flush=True)
+        entry = problem.ocp.node_kernels(problem.options.compile).compiled
+        print(f"kernel cache entry: {entry} ({kernels.FLAGS})", flush=True)
 
 
 def _campaign_designs(n_start=10, n_local=10, seed=0):

@@ -7,7 +7,7 @@ few times the problem's typical cold count (:func:`stall_cap`), and an objective
 stopped moving while the run goes on (:data:`STALL_WINDOW` iterations unchanged to
 :data:`STALL_RTOL`). A stopped run ends with IPOPT's ``User_Requested_Stop``; the watch says
 why in :attr:`AttemptWatch.reason`, which the attempt record carries. Touches nothing else:
-the start ladder that decides what runs next is :meth:`fullmodel.LapTimeProblem._run`'s.
+the start ladder that decides what runs next is :mod:`fullmodel.ocp.ladder`'s.
 
 Why these rules: a cold solve of this problem class takes 30-50 iterations; the designs that
 failed in campaigns ran to IPOPT's 1,500 (370 s) with the lap converged to every printed digit

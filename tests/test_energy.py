@@ -196,10 +196,10 @@ def test_free_problem_is_built_without_the_energy_state(car, skidpad, free_lap):
         car, skidpad, spacing=5.0, scheme="trapezoidal", energy_per_lap_mj=1.0
     )
     assert limited.node.name_out() == ["dxds", "dtds", "deds", "g"]
-    free_layout, limited_layout = problem._solver_for(())[1], limited._solver_for(())[1]
+    free_layout, limited_layout = problem.solvers.get(())[1], limited.solvers.get(())[1]
     n_intervals = problem.n_intervals
-    assert len(limited_layout["lbg"]) == len(free_layout["lbg"]) + n_intervals
-    lbx_free, _ = problem._bounds(free_layout, (), {})
-    lbx_limited, _ = limited._bounds(limited_layout, (), {})
+    assert len(limited_layout.lbg) == len(free_layout.lbg) + n_intervals
+    lbx_free, _ = problem.transcription.bounds(free_layout.layout, (), {})
+    lbx_limited, _ = limited.transcription.bounds(limited_layout.layout, (), {})
     assert len(lbx_limited) == len(lbx_free) + n_intervals + 1
     assert len(free_lap.raw["x"]) == len(lbx_free)

@@ -18,9 +18,15 @@ import pytest
 
 import fullmodel as fm
 from fullmodel.kernels import LIBRARY, MANIFEST, NodeKernels, load_or_build
+from fullmodel.ocp import assembly
 
 REPO = Path(__file__).resolve().parents[1]
 DESIGN = ["gear_ratio", "brake_balance"]
+
+
+def kernels_of(problem):
+    """The node kernels a problem was built with."""
+    return problem.ocp.node_kernels(problem.options.compile)
 
 
 def have_compiler() -> bool:
@@ -48,19 +54,19 @@ def built(problem, tmp_path_factory):
     if not have_compiler():
         pytest.skip("no C compiler on PATH")
     base = tmp_path_factory.mktemp("cache")  # as CHICANE_CACHE_DIR: entries in base/kernels
-    functions, entry = load_or_build(problem._node_kernels(), root=base / "kernels")
+    functions, entry = load_or_build(kernels_of(problem), root=base / "kernels")
     return base / "kernels", entry
 
 
 def _point(problem, free, seed):
     """A random but physical point: the QSS guess with noise, random multipliers."""
-    _, layout = problem._solver_for(free)
+    _, fns = problem.solvers.get(free)
     p = problem.model.params({})
-    w0, _ = problem._qss_guess(layout, p)
+    w0, _ = problem.guesses.qss(fns.layout, p)
     rng = np.random.default_rng(seed)
     w = np.concatenate([w0, [p[DESIGN.index(f)] for f in free]])
     w = w + 0.02 * rng.standard_normal(len(w))
-    lam = rng.standard_normal(len(layout["lbg"]))
+    lam = rng.standard_normal(len(fns.lbg))
     return w, p, lam
 
 
@@ -69,9 +75,9 @@ def test_kernel_derivatives_equal_casadi_automatic_derivatives(problem, free):
     """The assembled Jacobian, gradient, Hessian of the Lagrangian and design gradient against
     CasADi's own automatic differentiation of the mapped graph (an independent derivation of
     the same NLP). 1e-9 relative: both are exact, so only rounding differs."""
-    _, layout = problem._solver_for(free)
-    nlp, ref = problem._nlp_casadi_ad(free)
-    sym = ref["symbols"]
+    _, fns = problem.solvers.get(free)
+    nlp, ref = assembly.casadi_ad_nlp(problem.transcription, free)
+    sym = ref.symbols
     w, p, lam = _point(problem, free, seed=7)
     jac_ref = ca.Function("j", [sym["w"], sym["p"]], [ca.jacobian(sym["g"], sym["w"])])(w, p)
     grad_ref = ca.Function("g", [sym["w"], sym["p"]], [ca.gradient(sym["f"], sym["w"])])(w, p)
@@ -86,13 +92,13 @@ def test_kernel_derivatives_equal_casadi_automatic_derivatives(problem, free):
         scale = max(1.0, np.abs(want).max())
         assert np.abs(got - want).max() <= 1e-9 * scale, what
 
-    g_val, jac = layout["jac_g"](w, p)
+    g_val, jac = fns.jac_g(w, p)
     close(jac, jac_ref, "constraint Jacobian")
     close(g_val, ca.Function("g", [sym["w"], sym["p"]], [sym["g"]])(w, p), "constraints")
-    close(layout["grad_f"](w, p)[1], grad_ref, "objective gradient")
-    close(layout["hess_lag"](w, p, 0.7, lam), hess_ref, "Hessian of the Lagrangian")
+    close(fns.grad_f(w, p)[1], grad_ref, "objective gradient")
+    close(fns.hess_lag(w, p, 0.7, lam), hess_ref, "Hessian of the Lagrangian")
     if not free:
-        close(layout["objective_p"](w, p, lam), lagp_ref, "d(Lagrangian)/d(design)")
+        close(fns.objective_p(w, p, lam), lagp_ref, "d(Lagrangian)/d(design)")
 
 
 @needs_cc
@@ -106,8 +112,8 @@ def test_compiled_and_vm_kernels_give_the_same_lap(car, built, monkeypatch):
     compiled_problem = fm.LapTimeProblem(
         car, "chicane-short", spacing=20.0, design_variables=DESIGN, compile="on"
     )
-    assert compiled_problem._kernels.compiled is not None
-    assert compiled_problem._kernels.compiled == entry  # loaded, not built again
+    assert kernels_of(compiled_problem).compiled is not None
+    assert kernels_of(compiled_problem).compiled == entry  # loaded, not built again
     compiled = compiled_problem.solve()
     assert vm.success and compiled.success
     assert compiled.lap_time_s == pytest.approx(vm.lap_time_s, abs=1e-9)
@@ -126,19 +132,19 @@ def test_a_corrupt_entry_is_logged_and_rebuilt_never_loaded(problem, built, tmp_
     data[len(data) // 2 : len(data) // 2 + 64] = b"\xff" * 64  # flipped bytes in the code
     lib.write_bytes(bytes(data))
     with caplog.at_level(logging.INFO, logger="chicane.kernels"):
-        functions, again = load_or_build(problem._node_kernels(), root=copy)
+        functions, again = load_or_build(kernels_of(problem), root=copy)
     assert again == copy / entry.name
     assert any(
         "corrupt or stale" in r.getMessage() and "checksum" in r.getMessage()
         for r in caplog.records
     ), [r.getMessage() for r in caplog.records]
     assert any("compiled kernels in" in r.getMessage() for r in caplog.records)
-    assert problem._node_kernels().agree(functions) is None
+    assert kernels_of(problem).agree(functions) is None
     # a manifest that does not parse is treated the same way
     (copy / entry.name / MANIFEST).write_text("{not json")
     caplog.clear()
     with caplog.at_level(logging.INFO, logger="chicane.kernels"):
-        load_or_build(problem._node_kernels(), root=copy)
+        load_or_build(kernels_of(problem), root=copy)
     assert any("manifest unreadable" in r.getMessage() for r in caplog.records)
     assert sorted(p.name for p in copy.iterdir() if not p.name.endswith(".lock")) == [entry.name]
 
@@ -151,7 +157,7 @@ def test_two_processes_building_the_same_entry_end_with_one_working_entry(tmp_pa
         import fullmodel as fm
         pb = fm.LapTimeProblem(fm.load_vehicle(), "chicane-short", spacing=20.0,
                                design_variables={DESIGN!r}, compile="on")
-        assert pb._kernels.compiled is not None
+        assert pb.ocp.node_kernels(pb.options.compile).compiled is not None
         r = pb.solve()
         print(repr(r.lap_time_s), r.success)
         """

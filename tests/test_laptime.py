@@ -195,7 +195,7 @@ def test_warm_start_policy_by_design_distance(skidpad_problem, skidpad_result):
     try:
         for seen, cap in (([30, 41, 50], 20), ([12], 10), ([200], 40), ([], 40)):
             skidpad_problem._cold_iterations[:] = seen
-            assert skidpad_problem._warm_cap() == cap, seen
+            assert skidpad_problem.ladder.warm_cap() == cap, seen
     finally:
         skidpad_problem._cold_iterations[:] = saved
 
