@@ -17,9 +17,12 @@ import numpy as np
 
 from fullmodel.watch import stall_cap
 
-# a neighbour within WARM_NEAR of a range restarts the barrier at warm_mu_init, within
-# WARM_FAR at 1e-4; farther ones start cold
+# a neighbour within WARM_NEAR of a range restarts the barrier at warm_mu_init, farther ones
+# within the problem's warm-start radius at 1e-4 (StartLadder.learn); the radius starts at
+# WARM_RADIUS and stays within [WARM_NEAR, WARM_FAR]; a trajectory from another mesh is used
+# up to WARM_FAR
 WARM_NEAR = 0.05
+WARM_RADIUS = 0.10
 WARM_FAR = 0.25
 
 
@@ -35,6 +38,7 @@ class Start:
     x0: np.ndarray
     duals: dict
     distance: float
+    cap: int = 0  # a warm start's iteration cap
 
 
 class StartLadder:
@@ -45,6 +49,23 @@ class StartLadder:
         self.solvers, self.guesses, self.options = solvers, guesses, options
         self.ocp = guesses.ocp
         self.cold_iterations: list[int] = []
+        self.warm_radius = WARM_RADIUS
+
+    def learn(self, distance: float, success: bool, iterations: int, cap: int) -> None:
+        """The warm-start radius as a trust region, from the problem's own warm starts: an
+        abandoned one shrinks it below its distance (x 0.7), a quick success (at most half
+        its cap) near its edge (beyond 0.7 of it) widens it 1.5-fold, within
+        [``WARM_NEAR``, ``WARM_FAR``].
+
+        Why: in live set-up campaigns (Norisring and Catalunya, 4 variables, the surrogate
+        sampler) 65% of the primal-dual warm starts from neighbours at 0.19-0.25 of a range ran
+        into their cap (half a cold solve) and were followed by a cold solve anyway, while the
+        successful ones came from a median 0.098; how far a warm start carries depends on the
+        problem (which variables, which circuit), so each problem learns its own radius."""
+        if not success:
+            self.warm_radius = max(WARM_NEAR, 0.7 * min(self.warm_radius, distance))
+        elif distance >= 0.7 * self.warm_radius and iterations <= cap // 2:
+            self.warm_radius = min(WARM_FAR, 1.5 * self.warm_radius)
 
     def warm_cap(self) -> int:
         """Iteration cap of a warm start: half the median iteration count of this problem's
@@ -93,7 +114,7 @@ class StartLadder:
             and warm_start.track == track
         )
         distance, moved_budget = self._distance(p, warm_start, budget)
-        if same_mesh and distance <= WARM_FAR:
+        if same_mesh and distance <= self.warm_radius:
             # same mesh and variables, a near neighbour: reuse the primal and dual solution;
             # the barrier restarts at warm_mu_init for a small change (<= 5% of a range: 4-5
             # iterations on Catalunya and Norisring for 2%), at 1e-4 for a larger one (from
@@ -112,14 +133,15 @@ class StartLadder:
             design = self.ocp.design_variables
             w0[len(w0) - len(free) :] = [p[design.index(f)] for f in free]
             duals = dict(lam_x0=raw["lam_x"], lam_g0=raw["lam_g"])
-            return Start("warm", solver, fns, w0, duals, distance)
-        if warm_start is not None and distance <= WARM_FAR and warm_start.track == track:
+            return Start("warm", solver, fns, w0, duals, distance, cap)
+        if (not same_mesh and warm_start is not None and distance <= WARM_FAR
+                and warm_start.track == track):
             # a near design on another mesh (or with other freed variables): its trajectory
             w0 = self.cold_start(layout, p, free, warm_start, budget)
             return Start("neighbour", solver, fns, w0, {}, distance)
         # a far neighbour's trajectory is a worse start than the QSS guess (Norisring, 3
         # powertrain variables, far Sobol designs: 24-65 iterations from the neighbour,
-        # 29-44 from the QSS guess)
+        # 29-44 from the QSS guess); a same-mesh neighbour beyond the warm-start radius too
         w0 = self.cold_start(layout, p, free, None, budget)
         return Start("qss", solver, fns, w0, {}, distance)
 
@@ -150,6 +172,7 @@ class StartLadder:
         )
         if not duals and st.get("success", False):
             self.cold_iterations.append(int(st.get("iter_count", 0)))
+
         return out, st
 
     def rungs(self, start: Start, warm_start) -> list[str]:
@@ -181,6 +204,11 @@ class StartLadder:
         sol, stats = self._attempt(solver, mu, start.x0, start.duals, start.kind,
                                    start.distance, bounds, last=not rungs and not fallback,
                                    **common)
+        first = attempts[0]
+        if start.duals and not str(first["stopped"] or "").startswith("deadline"):
+            # (a run the call's deadline stopped says nothing about the start)
+            self.learn(start.distance, bool(stats.get("success", False)), first["iterations"],
+                       start.cap)
         for kind in rungs:
             if stats.get("success", False) or time.perf_counter() >= deadline:
                 break
