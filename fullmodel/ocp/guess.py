@@ -10,19 +10,44 @@ from __future__ import annotations
 
 import numpy as np
 
+from fullmodel.errors import ChicaneError
 from fullmodel.ocp.problem import ACCEL_SCALE, CORNERS, DYN, OCP_STATES
 from fullmodel.qss import envelope, qss_lap
 from fullmodel.simulation import static_equilibrium
+from fullmodel.vehicle import apply_design
 
 
 class Guesses:
-    """Starts for the transcription ``tr``; the preset's QSS envelope is built on first use
-    and serves every design of the problem (it is only a guess)."""
+    """Starts for the transcription ``tr``. The QSS lap of a guess is the design's own: its
+    g-g-speed envelope (about 10 ms) from the vehicle with the design applied, so that a car
+    with short gears or little power starts from its own speed profile, not the preset's
+    (Norisring, a Sobol design with a 70 s lap where the preset drives 48.5 s: 70 iterations
+    from the preset's profile, 44 from its own, the same lap to 4e-8 s)."""
 
     def __init__(self, tr):
         self.tr = tr
         self.ocp = tr.ocp
-        self._envelope = None
+        self._preset = None  # (vehicle, envelope) of the vehicle as given
+        self._designed: dict[tuple, tuple] = {}  # the last few designs' (vehicle, envelope)
+
+    def vehicle_at(self, p):
+        """(vehicle, QSS envelope) at the design parameters ``p``: the vehicle as given for
+        its own design (or one the catalogue cannot apply), else a copy with ``p`` applied."""
+        ocp = self.ocp
+        if self._preset is None:
+            self._preset = (ocp.vehicle, envelope(ocp.vehicle))
+        key = tuple(float(v) for v in p)
+        if not key or np.array_equal(np.asarray(p), ocp.model.params({})):
+            return self._preset
+        if key not in self._designed:
+            try:
+                car = apply_design(ocp.vehicle, dict(zip(ocp.design_variables, key, strict=True)))
+            except ChicaneError:  # e.g. a uniform and a per-axle variable both parameters
+                return self._preset
+            if len(self._designed) >= 8:
+                self._designed.pop(next(iter(self._designed)))
+            self._designed[key] = (car, envelope(car))
+        return self._designed[key]
 
     def qss(self, layout, p, budget=None):
         """The QSS speed profile with the static ride height at the design ``p``, the
@@ -30,9 +55,8 @@ class Guesses:
         with the guess's motion (:meth:`accelerations`); returns (w0, the QSS lap)."""
         ocp, tr = self.ocp, self.tr
         v0 = None if tr.closed else ocp.start_vector()[OCP_STATES.index("vx")]
-        if self._envelope is None:
-            self._envelope = envelope(ocp.vehicle)
-        qss = qss_lap(ocp.vehicle, ocp.track, s=tr.s, start_speed=v0, env=self._envelope)
+        car, env = self.vehicle_at(p)
+        qss = qss_lap(car, ocp.track, s=tr.s, start_speed=v0, env=env)
         speed = np.maximum(qss.speed, 1.0)
         design = dict(zip(ocp.design_variables, p, strict=True))
         eq = static_equilibrium(ocp.model, float(np.mean(speed)), design=design)
