@@ -86,3 +86,24 @@ def test_solver_options_name_the_allowed_values(kwargs, message):
 def test_an_unknown_solver_option_is_refused_by_name(oval):
     with pytest.raises(TypeError, match="unexpected keyword argument 'linear_sovler'"):
         fm.LapTimeProblem(fm.load_vehicle(), oval, linear_sovler="spral")
+
+
+def test_the_qss_guess_is_the_designs_own_lap(problems, oval):
+    """A cold start's QSS lap is that of the car with the design applied (against the QSS
+    solver called on that car directly, to rounding), not the preset's; the preset's own
+    design keeps the preset's envelope object (so its laps do not move)."""
+    from fullmodel.qss import qss_lap
+
+    problem = problems["hermite-simpson"]
+    layout = problem.solvers.get(())[1].layout
+    preset = problem.model.params({})
+    short = problem.model.params({"gear_ratio": 4.5})
+    _, qss_short = problem.guesses.qss(layout, short)
+    _, qss_preset = problem.guesses.qss(layout, preset)
+    car = problem.vehicle
+    direct = qss_lap(fm.apply_design(car, {"gear_ratio": 4.5}), oval, s=problem.s)
+    assert qss_short.lap_time_s == pytest.approx(direct.lap_time_s, rel=1e-12)
+    assert qss_preset.lap_time_s == pytest.approx(qss_lap(car, oval, s=problem.s).lap_time_s,
+                                                  rel=1e-12)
+    assert abs(qss_short.lap_time_s - qss_preset.lap_time_s) > 1e-3
+    assert problem.guesses.vehicle_at(preset)[0] is car
