@@ -288,18 +288,19 @@ def test_every_ipopt_attempt_is_recorded(car, tmp_path):
 
 
 def test_the_warm_start_radius_is_a_trust_region(skidpad_problem, skidpad_result):
-    """The primal-dual warm-start radius starts at WARM_RADIUS, shrinks below an abandoned
-    start's distance (x 0.7, never below WARM_NEAR), widens 1.5-fold after a quick success
-    near its edge (never past WARM_FAR) and not after a slow one; a same-mesh neighbour beyond
-    it starts from the QSS guess, one inside it warm."""
+    """The primal-dual warm-start radius starts at WARM_RADIUS (= WARM_NEAR), shrinks below
+    an abandoned start's distance (x 0.7, never below WARM_NEAR), widens 1.5-fold after a
+    quick success near its edge (never past WARM_FAR) and not after a slow one; a same-mesh
+    neighbour beyond it starts from the QSS guess, one inside it warm."""
     from fullmodel.ocp.ladder import WARM_FAR, WARM_NEAR, WARM_RADIUS
 
     ladder = skidpad_problem.ladder
     saved = ladder.warm_radius
     try:
-        ladder.warm_radius = WARM_RADIUS
+        assert WARM_RADIUS == WARM_NEAR
+        ladder.warm_radius = 0.1
         ladder.learn(0.2, False, 20, 20)
-        assert ladder.warm_radius == pytest.approx(0.7 * WARM_RADIUS)
+        assert ladder.warm_radius == pytest.approx(0.07)
         ladder.learn(0.03, False, 20, 20)
         assert ladder.warm_radius == WARM_NEAR
         ladder.learn(0.045, True, 11, 20)  # slow: no change
@@ -309,12 +310,12 @@ def test_the_warm_start_radius_is_a_trust_region(skidpad_problem, skidpad_result
         for _ in range(10):
             ladder.learn(ladder.warm_radius, True, 3, 20)
         assert ladder.warm_radius == WARM_FAR
-        ladder.warm_radius = WARM_RADIUS
+        ladder.warm_radius = 0.1
         beyond = skidpad_problem.solve({"cog_to_front_axle": 1.45}, warm_start=skidpad_result)
-        assert beyond.attempts[0]["distance"] > WARM_RADIUS
+        assert beyond.attempts[0]["distance"] > 0.1
         assert beyond.success and [a["start"] for a in beyond.attempts] == ["qss"]
         inside = skidpad_problem.solve({"cog_to_front_axle": 1.53}, warm_start=skidpad_result)
-        assert inside.attempts[0]["distance"] < WARM_RADIUS
+        assert inside.attempts[0]["distance"] < 0.1
         assert inside.success and inside.attempts[0]["start"] == "warm"
     finally:
         ladder.warm_radius = saved

@@ -22,7 +22,7 @@ from fullmodel.watch import stall_cap
 # WARM_RADIUS and stays within [WARM_NEAR, WARM_FAR]; a trajectory from another mesh is used
 # up to WARM_FAR
 WARM_NEAR = 0.05
-WARM_RADIUS = 0.10
+WARM_RADIUS = 0.05
 WARM_FAR = 0.25
 
 
@@ -52,16 +52,20 @@ class StartLadder:
         self.warm_radius = WARM_RADIUS
 
     def learn(self, distance: float, success: bool, iterations: int, cap: int) -> None:
-        """The warm-start radius as a trust region, from the problem's own warm starts: an
-        abandoned one shrinks it below its distance (x 0.7), a quick success (at most half
-        its cap) near its edge (beyond 0.7 of it) widens it 1.5-fold, within
-        [``WARM_NEAR``, ``WARM_FAR``].
+        """The warm-start radius as a trust region, from the problem's own warm starts: it
+        starts at ``WARM_RADIUS`` (``WARM_NEAR``, where the barrier restarts at 1e-8 and a
+        warm start takes 4-5 iterations), a quick success (at most half its cap) near its edge
+        (beyond 0.7 of it) widens it 1.5-fold, an abandoned one shrinks it below its distance
+        (x 0.7), within [``WARM_NEAR``, ``WARM_FAR``].
 
-        Why: in live set-up campaigns (Norisring and Catalunya, 4 variables, the surrogate
-        sampler) 65% of the primal-dual warm starts from neighbours at 0.19-0.25 of a range ran
-        into their cap (half a cold solve) and were followed by a cold solve anyway, while the
-        successful ones came from a median 0.098; how far a warm start carries depends on the
-        problem (which variables, which circuit), so each problem learns its own radius."""
+        Why: in live set-up campaigns (anti-roll bars, mass centre, rear power; the surrogate
+        sampler) the primal-dual warm starts from neighbours beyond 0.05 of a range ran into
+        their cap (half a cold solve) and were followed by a cold solve anyway: on Catalunya
+        13 of 13 (at 0.055-0.19), on Norisring 9 of 12, a quarter of all solver time; a cold
+        start from the neighbour's trajectory took as many iterations as the QSS guess
+        (28/28, 43/30, 36/37). How far a warm start carries depends on the problem (which
+        variables, which circuit: a 2% gear-ratio change takes 4 iterations), so each
+        problem widens its own radius where its warm starts succeed."""
         if not success:
             self.warm_radius = max(WARM_NEAR, 0.7 * min(self.warm_radius, distance))
         elif distance >= 0.7 * self.warm_radius and iterations <= cap // 2:
