@@ -67,7 +67,7 @@ def measure(circuit: str, repeats: int, n_designs: int) -> dict:
                                         ipopt_options=opts) for name, opts in ROUTES.items()}
     rows = {name: dict(cold_s=[], warm_s=[], cold_kernels_s=[], warm_kernels_s=[])
             for name in ROUTES}
-    for name, problem in problems.items():  # one untimed solve each (first-call costs)
+    for problem in problems.values():  # one untimed solve each (first-call costs)
         problem.solve()
     for _ in range(repeats):
         for name, problem in problems.items():

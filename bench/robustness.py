@@ -15,7 +15,7 @@ Per circuit and kind: success rate, iterations and seconds (median, p90, max), t
 solve against the median, the watch's stops, and every failure with its design. A time limit
 of ``--time-limit`` seconds bounds each solve (all its attempts).
 
-Each solve is in its own folder under ``bench/results/robustness/<circuit>/<mounting>/`` (a
+Each solve is in its own folder under ``bench/results/robustness/<label>/<circuit>/<mounting>/`` (a
 JSON summary, the cold solve's result and its primal-dual vector for the warm starts), skipped
 when done; ``--designs N`` per circuit and mounting (default 16: 128 solves, about 40 minutes
 on one core for Norisring and Catalunya); run one process per circuit (``--circuits``) to use
@@ -81,7 +81,8 @@ def _summary(r, seconds: float) -> dict:
     )
 
 
-def run(circuit: str, mounting: str, n: int, time_limit: float) -> list[dict]:
+def run(circuit: str, mounting: str, n: int, time_limit: float, out: Path,
+        n_warm: int | None = None) -> list[dict]:
     car = fm.apply_design(fm.load_vehicle(), {"mounting": mounting})
     names = variables(car)
     points, unit = designs(names, n)
@@ -90,9 +91,9 @@ def run(circuit: str, mounting: str, n: int, time_limit: float) -> list[dict]:
     solved: list[tuple[np.ndarray, Path]] = []  # (unit design, stem of its cold result)
     row_ok = False
     for i, design in enumerate(points):
-        folder = OUT / circuit / mounting / f"{i:03d}"
+        folder = out / circuit / mounting / f"{i:03d}"
         folder.mkdir(parents=True, exist_ok=True)
-        for kind in ("cold", "warm"):
+        for kind in ("cold", "warm") if n_warm is None or i < n_warm else ("cold",):
             done = folder / f"{kind}.json"
             if done.is_file():
                 row = json.loads(done.read_text())
@@ -189,17 +190,22 @@ def main() -> int:
     parser.add_argument("--mountings", nargs="*", default=list(MOUNTINGS))
     parser.add_argument("--designs", type=int, default=16)
     parser.add_argument("--time-limit", type=float, default=400.0)
+    parser.add_argument("--warm-designs", type=int, default=None,
+                        help="warm-start only the first N designs per mounting (default all)")
+    parser.add_argument("--label", default="this", help="results folder of this code version")
     parser.add_argument("--table", action="store_true", help="print what is done; solve none")
     args = parser.parse_args()
+    out = OUT / args.label
     rows = []
     if args.table:
-        for path in sorted(OUT.glob("*/*/*/*.json")):
+        for path in sorted(out.glob("*/*/*/*.json")):
             if path.stem in ("cold", "warm"):
                 rows.append(json.loads(path.read_text()))
     else:
         for circuit in args.circuits:
             for mounting in args.mountings:
-                rows += run(circuit, mounting, args.designs, args.time_limit)
+                rows += run(circuit, mounting, args.designs, args.time_limit, out,
+                            args.warm_designs)
     print(table(rows))
     return 0
 

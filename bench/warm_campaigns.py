@@ -94,7 +94,9 @@ def summary(trials: list[list[dict]]) -> dict:
     abandoned = [a for a in warm if a["status"] not in ok]
     total = sum(a["seconds"] for t in trials for a in t)
     lost = sum(a["seconds"] for a in abandoned)
-    med = (lambda v: round(statistics.median(v), 3) if v else float("nan"))
+    def med(v):
+        return round(statistics.median(v), 3) if v else float("nan")
+
     return dict(
         trials=len(trials), runs=sum(len(t) for t in trials), warm=len(warm),
         abandoned=len(abandoned),
