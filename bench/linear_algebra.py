@@ -12,7 +12,8 @@ iterations and failures.
 SPRAL needs ``OMP_CANCELLATION=TRUE`` and ``OMP_PROC_BIND=TRUE`` before the process starts:
 this script sets them and re-executes itself when they are missing. Results go to
 ``bench/results/linear_algebra/<circuit>.json`` (skipped when present).
-Run: ``.venv/bin/python bench/linear_algebra.py`` (about 30 minutes on one core).
+Run: ``.venv/bin/python bench/linear_algebra.py --circuits catalunya`` (about 25 minutes on one
+core per circuit; SPRAL's solves are the long ones).
 """
 
 from __future__ import annotations
@@ -38,10 +39,7 @@ import fullmodel as fm  # noqa: E402
 ROUTES = {
     "mumps (auto ordering)": {},
     "mumps AMD": {"mumps_pivot_order": 0},
-    "mumps AMF": {"mumps_pivot_order": 2},
-    "mumps PORD": {"mumps_pivot_order": 4},
     "mumps METIS": {"mumps_pivot_order": 5},
-    "mumps QAMD": {"mumps_pivot_order": 6},
     "spral": {"linear_solver": "spral", "spral_use_gpu": "no"},
 }
 DESIGN = ("gear_ratio",)
@@ -127,8 +125,8 @@ def table(circuit: str, rows: dict) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--circuits", nargs="+", default=["catalunya", "norisring"])
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--designs", type=int, default=4)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--designs", type=int, default=3)
     args = parser.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     for circuit in args.circuits:

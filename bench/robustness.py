@@ -184,6 +184,35 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def side_by_side(rows: list[dict], circuit: str, repeats: int = 2) -> str:
+    """The slowest cold solve against the median one of ``circuit``, re-solved alternately
+    in one process (a shared machine's load then slows both alike): the ratio of their
+    median times, next to their iteration ratio."""
+    cold = sorted((r for r in rows if r["circuit"] == circuit and r["kind"] == "cold"
+                   and r["success"]), key=lambda r: r["seconds"])
+    if len(cold) < 3:
+        return f"{circuit}: too few solves"
+    slow, mid = cold[-1], cold[len(cold) // 2]
+    times: dict[str, list[float]] = {"slowest": [], "median": []}
+    its = {}
+    problems = {}
+    for _ in range(repeats):
+        for key, r in (("slowest", slow), ("median", mid)):
+            car = fm.apply_design(fm.load_vehicle(), {"mounting": r["mounting"]})
+            if r["mounting"] not in problems:
+                problems[r["mounting"]] = fm.LapTimeProblem(
+                    car, circuit, design_variables=variables(car), spacing=20.0, threads=1)
+            t0 = time.perf_counter()
+            out = problems[r["mounting"]].solve(r["design"])
+            times[key].append(time.perf_counter() - t0)
+            its[key] = out.iterations
+    t_slow, t_mid = statistics.median(times["slowest"]), statistics.median(times["median"])
+    return (f"{circuit}: slowest ({slow['mounting']} #{slow['index']}, {its['slowest']} it) "
+            f"{t_slow:.1f} s against the median ({mid['mounting']} #{mid['index']}, "
+            f"{its['median']} it) {t_mid:.1f} s side by side: {t_slow / t_mid:.2f}x "
+            f"({its['slowest'] / its['median']:.2f}x in iterations)")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--circuits", nargs="*", default=list(CIRCUITS))
@@ -194,6 +223,8 @@ def main() -> int:
                         help="warm-start only the first N designs per mounting (default all)")
     parser.add_argument("--label", default="this", help="results folder of this code version")
     parser.add_argument("--table", action="store_true", help="print what is done; solve none")
+    parser.add_argument("--side-by-side", action="store_true",
+                        help="re-solve each circuit's slowest and median cold design alternately")
     args = parser.parse_args()
     out = OUT / args.label
     rows = []
@@ -207,6 +238,9 @@ def main() -> int:
                 rows += run(circuit, mounting, args.designs, args.time_limit, out,
                             args.warm_designs)
     print(table(rows))
+    if args.side_by_side:
+        for circuit in args.circuits:
+            print(side_by_side(rows, circuit), flush=True)
     return 0
 
 
