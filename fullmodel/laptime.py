@@ -137,8 +137,10 @@ class LapTimeProblem:
     Warm starts (a neighbour's primal-dual solution on the same mesh) restart the barrier at
     ``warm_mu_init`` = 1e-8 when no design variable moved by more than 5% of its catalogue
     range (a 2% change then takes 4 iterations on Catalunya where 1e-4 took 19 and 1e-6 took
-    8; a first-order prediction from the KKT sensitivities saved no iteration), at 1e-4 up to
-    25%; farther neighbours get a cold start. Every run is in :attr:`LapTimeResult.attempts`.
+    8; a first-order prediction from the KKT sensitivities saved no iteration), at 1e-4 out
+    to the problem's learned warm-start radius (a trust region,
+    :meth:`fullmodel.ocp.ladder.StartLadder.learn`); farther neighbours get a cold start from
+    the QSS guess of their own design. Every run is in :attr:`LapTimeResult.attempts`.
     """
 
     def __init__(
