@@ -48,7 +48,7 @@ DESIGN = ("gear_ratio",)
 def kernel_seconds(problem, warm: bool) -> float:
     """Seconds in the NLP's function evaluations of the last run of that start kind."""
     for key, (solver, _) in problem.solvers._solvers.items():
-        if bool(key[3]) == warm and key[0] == ():
+        if bool(key[1]) == warm and key[0] == ():
             return sum(v for k, v in solver.stats().items() if k.startswith("t_wall_nlp"))
     return float("nan")
 

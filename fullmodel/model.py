@@ -683,9 +683,17 @@ class VehicleModel:
         Q[2] += -mass.sprung * v.gravity
         for i in range(4):
             Q[6 + i] += -mass.unsprung[i] * v.gravity
-        # aerodynamics (eq. 33)
+        Q_aero = self._aero_forces(conf, x, q, sig)
+        powers["aero"] = ca.dot(Q_aero, conf.dq)
+        ctx = _Context(conf, self._x_w, self._y_w, deltas, inclination, radius, Q + Q_aero, powers)
+        return ctx, sig, pe
+
+    def _aero_forces(self, conf, x, q, sig: dict):
+        """The generalised forces of drag, side force and the axles' downforce (eq. 33); their
+        values go into ``sig``."""
+        v, s = self.vehicle, conf.symbols
         drag, down_f, down_r, side = aero.aero_forces(
-            v.aero, x[0], opt.drag_speed_smoothing, vy=x[1]
+            v.aero, x[0], self.options.drag_speed_smoothing, vy=x[1]
         )
         Q_aero = ca.SX.zeros(chassis.N_Q)
         for point, force in (
@@ -697,11 +705,9 @@ class VehicleModel:
             (chassis.body_point(s, -q["lr"], 0.0, 0.0), ca.vertcat(0, 0, -down_r)),
         ):
             Q_aero += conf.force(point, force)
-        powers["aero"] = ca.dot(Q_aero, conf.dq)
         sig["_aero"] = [drag, down_f, down_r]
         sig["_side"] = side if isinstance(side, ca.SX) else ca.SX(0.0)
-        ctx = _Context(conf, self._x_w, self._y_w, deltas, inclination, radius, Q + Q_aero, powers)
-        return ctx, sig, pe
+        return Q_aero
 
     def _tire_loads(self, b: _Symbols, ctx: _Context):
         """Normal loads, slips and Magic Formula forces of the four tires (eqs. 41-49)."""

@@ -145,7 +145,7 @@ class Solvers:
         if warm is True:
             warm = o.warm_mu_init
         cap = int(cap or o.warm_max_iter) if warm else None
-        key = (free, o.hessian, o.jacobian, warm, mu_strategy, cap)
+        key = (free, warm, mu_strategy, cap)  # (the options are the instance's)
         if key not in self._solvers:
             nlp, functions = self.nlp(free)
             opts = o.ipopt(mu_strategy, warm, cap)
