@@ -1,19 +1,25 @@
 """Gradient-enhanced Gaussian process (GEK): a GP conditioned on values and gradients.
 
-With a squared-exponential ARD kernel k(x, x') = s2 exp(-1/2 sum_i (x_i - x'_i)^2 / l_i^2) the
-covariances of a function and its derivatives follow by differentiating the kernel
-(Rasmussen & Williams, "Gaussian Processes for Machine Learning", 2006, sec. 9.4; Solak et al.,
-"Derivative observations in Gaussian process models of dynamic systems", NIPS 2002):
+For an ARD kernel of the scaled squared distance, k(x, x') = s2 kappa(s) with
+s = sum_i (x_i - x'_i)^2 / l_i^2, the covariances of a function and its derivatives follow by
+differentiating the kernel (Rasmussen & Williams, "Gaussian Processes for Machine Learning",
+2006, sec. 9.4; Solak et al., "Derivative observations in Gaussian process models of dynamic
+systems", NIPS 2002). With D_i = (x_i - x'_i) / l_i^2:
 
-    cov(f(x), df(x')/dx'_j)          = k (x_j - x'_j) / l_j^2
-    cov(df(x)/dx_i, df(x')/dx'_j)    = k (delta_ij / l_i^2
-                                          - (x_i - x'_i)(x_j - x'_j) / (l_i^2 l_j^2))
+    cov(f(x), df(x')/dx'_j)          = -2 kappa'(s) D_j
+    cov(df(x)/dx_i, f(x'))           =  2 kappa'(s) D_i
+    cov(df(x)/dx_i, df(x')/dx'_j)    = -4 kappa''(s) D_i D_j - 2 kappa'(s) delta_ij / l_i^2
 
-so n results with gradients in d dimensions condition the GP on n (d + 1) data. Hyperparameters
-(length scales, signal variance, value and gradient noise) maximise the log marginal
-likelihood (Adam on their logarithms). Written in torch so that the predictive mean and
-standard deviation are differentiable for acquisition optimisation. Without gradient columns it
-is an ordinary squared-exponential GP.
+so n results with gradients in d dimensions condition the GP on n (d + 1) data. Two kernels:
+the squared exponential, kappa = exp(-s/2), and Matern-5/2, kappa = (1 + sqrt(5) r + 5 r^2/3)
+exp(-sqrt(5) r) with r = sqrt(s) (twice differentiable, so its derivative process exists;
+kappa' = -5/6 (1 + sqrt(5) r) exp(-sqrt(5) r), kappa'' = 25/12 exp(-sqrt(5) r)). A lap time is
+smooth within one regime but bends where a limit starts to bind, which the infinitely smooth
+squared exponential can only follow with short length scales. Hyperparameters (length scales,
+signal variance, value and gradient noise) maximise the log marginal likelihood on their
+logarithms, by Adam or by L-BFGS-B within the same bounds from several starts. Written in torch
+so that the predictive mean and standard deviation are differentiable for acquisition
+optimisation. Without gradient columns it is an ordinary GP with the same kernel.
 """
 
 from __future__ import annotations
@@ -29,15 +35,34 @@ from .table import TrainingData
 
 __all__ = ["GradientGP"]
 
-_DEFAULTS = dict(steps=80, lr=0.05, seed=0, init=None, warm_steps=None, max_data=None)
+_DEFAULTS = dict(steps=80, lr=0.05, seed=0, init=None, warm_steps=None, max_data=None,
+                 kernel="se", optimizer="adam", starts=1)
+KERNELS = ("se", "matern52")
+OPTIMIZERS = ("adam", "lbfgs")
+_SQRT5 = math.sqrt(5.0)
+
+
+def _profile(s: torch.Tensor, kernel: str):
+    """kappa(s), kappa'(s), kappa''(s) of the kernel as a function of the scaled squared
+    distance s (module docstring)."""
+    if kernel == "se":
+        k = torch.exp(-0.5 * s)
+        return k, -0.5 * k, 0.25 * k
+    r = torch.sqrt(s.clamp_min(1e-30))  # clamped: no infinite d r / d s at r = 0
+    e = torch.exp(-_SQRT5 * r)
+    return (1.0 + _SQRT5 * r + 5.0 / 3.0 * s) * e, -5.0 / 6.0 * (1.0 + _SQRT5 * r) * e, \
+        25.0 / 12.0 * e
 
 
 class GradientGP(Surrogate):
-    """GEK on the unit box. Settings: steps=80 (Adam steps on the hyperparameters), lr=0.05,
-    seed=0, init=None (hyperparameters of a previous fit to start from: fewer steps needed),
-    warm_steps=None (the steps from ``init``; default max(10, steps // 4)), max_data=None (at
-    most this many values plus gradient components, n (d + 1): beyond it the fit uses a seeded
-    random subset of the rows, see ``Surrogate._max_rows``; None conditions on all).
+    """GEK on the unit box. Settings: steps=80 (Adam steps, or L-BFGS-B iterations per start,
+    on the hyperparameters), lr=0.05 (Adam's), seed=0, init=None (hyperparameters of a
+    previous fit to start from: fewer steps needed, one start), warm_steps=None (the steps
+    from ``init``; default max(10, steps // 4)), max_data=None (at most this many values plus
+    gradient components, n (d + 1): beyond it the fit uses a seeded random subset of the rows,
+    see ``Surrogate._max_rows``; None conditions on all), kernel="se" or "matern52",
+    optimizer="adam" or "lbfgs", starts=1 (L-BFGS-B: the default start, then seeded random
+    ones; the best likelihood wins).
 
     The cost of a fit grows as (n (d + 1))^3: a 5-fold cross-validation in 2-D took 9 s on 100
     rows, 24 s on 200 and 129 s on 400 (one thread, on a loaded machine), so a campaign of
@@ -51,27 +76,38 @@ class GradientGP(Surrogate):
         if unknown:
             raise SurrogateError(f"GradientGP: unknown settings {sorted(unknown)}; known are "
                                  f"{sorted(_DEFAULTS)}")
-        super().__init__(box, **base, **{**_DEFAULTS, **kwargs})
+        settings = {**_DEFAULTS, **kwargs}
+        for name, allowed in (("kernel", KERNELS), ("optimizer", OPTIMIZERS)):
+            if settings[name] not in allowed:
+                raise SurrogateError(f"GradientGP: {name} = {settings[name]!r}; expected one "
+                                     f"of {allowed}")
+        if int(settings["starts"]) < 1:
+            raise SurrogateError(f"GradientGP: starts = {settings['starts']!r}; expected >= 1")
+        super().__init__(box, **base, **settings)
 
     # -- kernel --------------------------------------------------------------------------------
-    @staticmethod
-    def _blocks(A, B, ell, grads_a: bool, grads_b: bool):
-        """Unit-variance kernel blocks between points A (m, d) and B (n, d)."""
+    def _blocks(self, A, B, ell, grads_a: bool, grads_b: bool):
+        """Unit-variance kernel blocks between points A (m, d) and B (n, d): values first,
+        then the gradient components point by point (module docstring)."""
         inv2 = 1.0 / ell**2
         diff = A[:, None, :] - B[None, :, :]  # (m, n, d)
-        k = torch.exp(-0.5 * (diff**2 * inv2).sum(-1))  # (m, n)
+        k, k1, k2 = _profile((diff**2 * inv2).sum(-1), self.params.get("kernel", "se"))
         D = diff * inv2  # (m, n, d): (a_i - b_i) / l_i^2
         m, n, d = D.shape
         rows = [k]
         if grads_b:
-            rows = [torch.cat([k, (k[..., None] * D).reshape(m, n * d)], dim=1)]
+            rows = [torch.cat([k, (-2.0 * k1[..., None] * D).reshape(m, n * d)], dim=1)]
         if not grads_a:
             return rows[0]
-        kgf = -(k[..., None] * D).permute(0, 2, 1).reshape(m * d, n)
+        kgf = (2.0 * k1[..., None] * D).permute(0, 2, 1).reshape(m * d, n)
         if not grads_b:
             return torch.cat([rows[0], kgf], dim=0)
         outer = D[..., :, None] * D[..., None, :]
-        kgg = k[:, :, None, None] * (torch.diag(inv2)[None, None] - outer)
+        if self.params.get("kernel", "se") == "se":  # -4 k'' = -k and -2 k' = k, factored
+            kgg = k[:, :, None, None] * (torch.diag(inv2)[None, None] - outer)
+        else:
+            kgg = (-4.0 * k2[:, :, None, None] * outer
+                   - 2.0 * k1[:, :, None, None] * torch.diag(inv2)[None, None])
         kgg = kgg.permute(0, 2, 1, 3).reshape(m * d, n * d)
         return torch.cat([rows[0], torch.cat([kgf, kgg], dim=1)], dim=0)
 
@@ -102,6 +138,74 @@ class GradientGP(Surrogate):
         per_row = 1 + (data.U.shape[1] if data.G is not None else 0)
         return max(int(cap) // per_row, 1)
 
+    # log bounds of (length scales, signal variance, value noise, gradient noise): those of
+    # _unpack's clamps, so that L-BFGS-B never sees a flat clamped region
+    def _bounds(self, d: int) -> list[tuple[float, float]]:
+        return [(math.log(0.01), math.log(20.0))] * d + [(-6.0, 6.0), (math.log(1e-8), 0.0),
+                                                         (math.log(1e-8), 0.0)]
+
+    def _nll(self, theta, U, target, n, with_g):
+        """(negative log marginal likelihood, its gradient in ``theta``), or None where the
+        kernel matrix is not positive definite. d nll / dK = (K^-1 - alpha alpha^T) / 2
+        (Rasmussen & Williams eq. 5.9), so the gradient in theta is that of sum(W * K) with W
+        held fixed: the same gradient as autograd through the Cholesky factor, whose backward
+        pass is ~16x its forward one in torch (n = 1200: 0.67 s against 0.04 s)."""
+        theta = theta.detach().clone().requires_grad_(True)
+        with torch.enable_grad():
+            K = self._kernel_matrix(theta, U, n, with_g)
+            L, info = torch.linalg.cholesky_ex(K.detach())
+            if info:
+                return None
+            alpha = torch.cholesky_solve(target[:, None], L)
+            nll = 0.5 * float((target[:, None] * alpha).sum()) + float(
+                torch.log(torch.diagonal(L)).sum())
+            W = 0.5 * (torch.cholesky_inverse(L) - alpha @ alpha.T)
+            (W * K).sum().backward()
+        return nll, theta.grad
+
+    def _adam(self, theta0, steps, U, target, n, with_g):
+        theta = theta0.clone().requires_grad_(True)
+        opt = torch.optim.Adam([theta], lr=float(self.params["lr"]))
+        best, best_theta = math.inf, theta0.clone()
+        for _ in range(steps):
+            opt.zero_grad()
+            out = self._nll(theta, U, target, n, with_g)
+            if out is None:
+                break
+            if out[0] < best:
+                best, best_theta = out[0], theta.detach().clone()
+            theta.grad = out[1]
+            opt.step()
+        return best, best_theta
+
+    def _lbfgs(self, theta0, steps, U, target, n, with_g):
+        from scipy.optimize import minimize
+
+        def f(x):
+            out = self._nll(torch.as_tensor(x, dtype=torch.float64), U, target, n, with_g)
+            return (1e30, np.zeros_like(x)) if out is None else (out[0], out[1].numpy())
+
+        res = minimize(f, theta0.numpy(), jac=True, method="L-BFGS-B",
+                       bounds=self._bounds(len(theta0) - 3), options={"maxiter": steps})
+        return (float(res.fun), torch.as_tensor(res.x, dtype=torch.float64)) if np.isfinite(
+            res.fun) and res.fun < 1e29 else (math.inf, theta0.clone())
+
+    def _starts(self, d: int) -> list[torch.Tensor]:
+        """The fit's starting hyperparameters: ``init`` alone, else the default start and,
+        for L-BFGS-B, ``starts - 1`` seeded random ones inside the bounds."""
+        init = self.params.get("init")
+        if init is not None:
+            return [torch.as_tensor(init, dtype=torch.float64)]
+        out = [torch.tensor([math.log(0.3)] * d + [0.0, math.log(1e-4), math.log(1e-4)],
+                            dtype=torch.float64)]
+        if self.params.get("optimizer", "adam") == "lbfgs":
+            rng = np.random.default_rng(int(self.params["seed"]))
+            lo = np.array([math.log(0.05)] * d + [-2.0, math.log(1e-6), math.log(1e-6)])
+            hi = np.array([math.log(2.0)] * d + [3.0, math.log(1e-2), math.log(1e-2)])
+            out += [torch.as_tensor(rng.uniform(lo, hi)) for _ in
+                    range(int(self.params.get("starts", 1)) - 1)]
+        return out
+
     def _fit(self, data: TrainingData) -> None:
         torch.manual_seed(int(self.params["seed"]))
         U = torch.as_tensor(data.U, dtype=torch.float64)
@@ -111,35 +215,15 @@ class GradientGP(Surrogate):
         y = torch.as_tensor((data.y - self.y_mean) / self.y_std)
         with_g = data.G is not None
         target = torch.cat([y, torch.as_tensor(data.G / self.y_std).reshape(-1)]) if with_g else y
-        init = self.params.get("init")
-        theta0 = (torch.as_tensor(init, dtype=torch.float64) if init is not None else
-                  torch.tensor([math.log(0.3)] * d + [0.0, math.log(1e-4), math.log(1e-4)],
-                               dtype=torch.float64))
-        theta = theta0.clone().requires_grad_(True)
-        opt = torch.optim.Adam([theta], lr=float(self.params["lr"]))
         warm = self.params.get("warm_steps")
-        steps = int(self.params["steps"]) if init is None else (
+        steps = int(self.params["steps"]) if self.params.get("init") is None else (
             int(warm) if warm is not None else max(10, int(self.params["steps"]) // 4))
-        best, best_theta = math.inf, theta0.clone()
-        with torch.enable_grad():
-            for _ in range(steps):
-                opt.zero_grad()
-                K = self._kernel_matrix(theta, U, n, with_g)
-                L, info = torch.linalg.cholesky_ex(K.detach())
-                if info:
-                    break
-                alpha = torch.cholesky_solve(target[:, None], L)
-                nll = 0.5 * float((target[:, None] * alpha).sum()) + float(
-                    torch.log(torch.diagonal(L)).sum())
-                if nll < best:
-                    best, best_theta = nll, theta.detach().clone()
-                # d nll / dK = (K^-1 - alpha alpha^T) / 2 (Rasmussen & Williams eq. 5.9), so
-                # the gradient in theta is that of sum(W * K) with W held fixed: the same
-                # gradient as autograd through the Cholesky factor, whose backward pass is
-                # ~16x its forward one in torch (n = 1200: 0.67 s against 0.04 s)
-                W = 0.5 * (torch.cholesky_inverse(L) - alpha @ alpha.T)
-                (W * K).sum().backward()
-                opt.step()
+        run = self._lbfgs if self.params.get("optimizer", "adam") == "lbfgs" else self._adam
+        best, best_theta = math.inf, None
+        for theta0 in self._starts(d):
+            nll, theta = run(theta0, steps, U, target, n, with_g)
+            if best_theta is None or nll < best:
+                best, best_theta = nll, theta
         self.theta = best_theta
         with torch.no_grad():
             L, info = self._factor(self.theta, U, target, n, with_g)

@@ -365,6 +365,71 @@ def test_gek_likelihood_gradient_equals_autograd_through_the_cholesky_factor():
     assert torch.allclose(ours.grad, ref.grad, rtol=1e-9, atol=1e-9 * float(ref.grad.abs().max()))
 
 
+@pytest.mark.parametrize("kernel", ["se", "matern52"])
+def test_gek_derivative_blocks_are_the_kernels_derivatives(kernel):
+    """The value-gradient covariance blocks of both kernels against a second derivation:
+    torch's autograd of the scalar kernel k(a, b) (first derivatives in a and in b, the mixed
+    second derivative), pair by pair, 6 and 5 points in 3-D with unequal length scales. Equal
+    to rounding (1e-10 absolute on unit-variance blocks); the pairs include a == b, where
+    Matern-5/2's r = sqrt(s) has no derivative and the closed forms must take the limit."""
+    import torch
+
+    from surrogates.gek import GradientGP
+
+    box = S.DesignBox.from_bounds({f"x{i}": (0.0, 1.0) for i in range(3)})
+    gp = GradientGP(box, target="y", kernel=kernel)
+    rng = np.random.default_rng(3)
+    A = torch.as_tensor(rng.random((6, 3)))
+    B = torch.cat([A[:2], torch.as_tensor(rng.random((3, 3)))])  # two shared points
+    ell = torch.tensor([0.3, 0.7, 0.45], dtype=torch.float64)
+    K = gp._blocks(A, B, ell, True, True)
+    m, n, d = 6, 5, 3
+
+    def k(a, b):
+        s = (((a - b) / ell) ** 2).sum()
+        if kernel == "se":
+            return torch.exp(-0.5 * s)
+        r = torch.sqrt(s)  # fine away from a == b; the shared pairs use the limits below
+        return (1 + 5**0.5 * r + 5 / 3 * s) * torch.exp(-(5**0.5) * r)
+
+    ref = torch.zeros(m * (d + 1), n * (d + 1), dtype=torch.float64)
+    for i in range(m):
+        for j in range(n):
+            a, b = A[i], B[j]
+            if torch.equal(a, b):  # the limits: k = 1, no first derivatives, -2 k'(0) / l^2
+                k0 = -0.5 if kernel == "se" else -5.0 / 6.0  # d kappa / ds at s = 0, by hand
+                ref[i, j] = 1.0
+                for p in range(d):
+                    ref[m + i * d + p, n + j * d + p] = -2.0 * k0 / ell[p] ** 2
+                continue
+            ref[i, j] = k(a, b)
+            ga, gb = torch.autograd.functional.jacobian(k, (a, b))
+            ref[m + i * d: m + (i + 1) * d, j] = ga
+            ref[i, n + j * d: n + (j + 1) * d] = gb
+            H = torch.autograd.functional.hessian(k, (a, b))[0][1]  # d2k / da db
+            ref[m + i * d: m + (i + 1) * d, n + j * d: n + (j + 1) * d] = H
+    assert torch.allclose(K, ref, atol=1e-10, rtol=0), float((K - ref).abs().max())
+
+
+def test_gek_matern_lbfgs_uses_gradients_and_checks_its_settings():
+    """The Matern-5/2 GEK fitted by L-BFGS-B from 3 starts on the OTL circuit (6-D, 60 points):
+    with gradients the held-out RMSE is at most 0.3x the values-only fit's (the same bar as
+    the squared-exponential GEK's test; measured about 0.1x), and settings outside the
+    allowed values are one-line errors that name them."""
+    box, dfg = table("otl", 60, seed=0, grads=True)
+    X, y = held_out("otl")
+    kw = dict(target="y", kernel="matern52", optimizer="lbfgs", starts=3)
+    plain = S.GradientGP(box, gradients=False, **kw).fit(dfg)
+    gek = S.GradientGP(box, **kw).fit(dfg)
+    mp, mg = S.metrics(y, *plain.predict(X)), S.metrics(y, *gek.predict(X))
+    assert mg["r2"] >= 0.99 and mg["rmse"] <= 0.3 * mp["rmse"], (mg, mp)
+    for bad, words in ((dict(kernel="rbf"), "kernel = 'rbf'"),
+                       (dict(optimizer="sgd"), "optimizer = 'sgd'"),
+                       (dict(starts=0), "starts = 0")):
+        with pytest.raises(S.SurrogateError, match=words):
+            S.GradientGP(box, target="y", **bad)
+
+
 def test_gp_leave_one_out_residuals_equal_refits_without_each_row():
     """The closed-form LOO residuals (R&W eq. 5.12) against a second derivation: at the fitted
     kernel, condition on every row but i and predict row i (numpy solves, on the model's own
