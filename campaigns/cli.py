@@ -245,7 +245,8 @@ def _demo(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     print("chicane demo: a 14-DOF design campaign (powertrain n_b, beta, i_g; on-board motors) "
-          "on chicane-short (5 m mesh), 2 workers, 16 solves + 1 refinement", flush=True)
+          f"on chicane-short (5 m mesh), {args.workers} worker{'s' * (args.workers != 1)}, "
+          "16 solves + 1 refinement", flush=True)
     folder = run_campaign(preset_specs()["demo"], root=out / "demo", workers=args.workers,
                           report=True, progress=True)
     page = folder.root / "report" / "index.html"
