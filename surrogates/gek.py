@@ -91,19 +91,26 @@ class GradientGP(Surrogate):
         then the gradient components point by point (module docstring)."""
         inv2 = 1.0 / ell**2
         diff = A[:, None, :] - B[None, :, :]  # (m, n, d)
-        k, k1, k2 = _profile((diff**2 * inv2).sum(-1), self.params.get("kernel", "se"))
+        # the squared exponential's -2 kappa' = kappa and -4 kappa'' = -kappa, factored as
+        # they always were: the same floating-point operations and autograd graph (its
+        # gradient sums in the same order), so bitwise the same fits and predictions
+        se = self.params.get("kernel", "se") == "se"
+        s = (diff**2 * inv2).sum(-1)
+        k, k1, k2 = (torch.exp(-0.5 * s), None, None) if se else _profile(s, "matern52")
         D = diff * inv2  # (m, n, d): (a_i - b_i) / l_i^2
         m, n, d = D.shape
+        kd = k[..., None] * D if se else -2.0 * k1[..., None] * D  # cov(f(a), grad f(b))
         rows = [k]
         if grads_b:
-            rows = [torch.cat([k, (-2.0 * k1[..., None] * D).reshape(m, n * d)], dim=1)]
+            rows = [torch.cat([k, kd.reshape(m, n * d)], dim=1)]
         if not grads_a:
             return rows[0]
-        kgf = (2.0 * k1[..., None] * D).permute(0, 2, 1).reshape(m * d, n)
+        kgf = -(k[..., None] * D).permute(0, 2, 1).reshape(m * d, n) if se else (
+            2.0 * k1[..., None] * D).permute(0, 2, 1).reshape(m * d, n)
         if not grads_b:
             return torch.cat([rows[0], kgf], dim=0)
         outer = D[..., :, None] * D[..., None, :]
-        if self.params.get("kernel", "se") == "se":  # -4 k'' = -k and -2 k' = k, factored
+        if se:
             kgg = k[:, :, None, None] * (torch.diag(inv2)[None, None] - outer)
         else:
             kgg = (-4.0 * k2[:, :, None, None] * outer
