@@ -15,7 +15,7 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from .space import numeric_box
+from .space import is_numeric, numeric_box
 
 DESIGN = "chicane:design"
 
@@ -28,7 +28,9 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
     def __init__(self, inner, distributions, *, lock=None, seed: int | None = None):
         self.inner = inner
         self.distributions = dict(distributions)
-        self.box = numeric_box(self.distributions)
+        numeric = {n: d for n, d in self.distributions.items() if is_numeric(d)}
+        self.box = numeric_box(numeric) if numeric else None  # None: nothing to move
+        self.categorical = [n for n in self.distributions if n not in numeric]
         self.lock = lock
         self._rng = np.random.default_rng(seed)
 
@@ -60,18 +62,22 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
     # -- the claim -------------------------------------------------------------------------
     def claim(self, study, trial, params: dict) -> dict:
         """``params``, claimed for ``trial``; or, when they repeat another trial's design, the
-        first of a few random points around them that does not."""
+        first of a few random points around them that does not (categorical values kept; a
+        design differs from another when its categories do)."""
+        if self.box is None:
+            return params
         if self.lock is not None:
             self.lock.acquire()
         try:
-            seen = self._seen(study, trial)
+            cats = self._cats(params)
+            seen = self._seen(study, trial, cats)
             u = self._unit(params)
             if _repeats(seen, u):
                 for scale in (0.01, 0.03, 0.1, 0.3):
                     moved = None
                     for _ in range(8):
-                        p = self._params(np.clip(
-                            u + scale * self._rng.standard_normal(u.shape), 0.0, 1.0))
+                        p = {**params, **self._params(np.clip(
+                            u + scale * self._rng.standard_normal(u.shape), 0.0, 1.0))}
                         if not _repeats(seen, self._unit(p)):
                             moved = p
                             break
@@ -102,16 +108,19 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
                 v, int) else v
         return out
 
-    def _seen(self, study, trial) -> np.ndarray:
-        """The designs of the other evaluated, running and claimed trials, on the unit box,
-        in one storage read."""
+    def _cats(self, params: dict) -> tuple:
+        return tuple(params.get(n) for n in self.categorical)
+
+    def _seen(self, study, trial, cats: tuple) -> np.ndarray:
+        """The numeric designs, on the unit box, of the other evaluated, running and claimed
+        trials with the categories ``cats``, in one storage read."""
         rows = []
         for t in study.get_trials(deepcopy=False, states=(
                 TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING)):
             if t.number == trial.number:
                 continue
             for p in (t.params, t.system_attrs.get(DESIGN) or {}):
-                if all(n in p for n in self.box.names):
+                if all(n in p for n in self.box.names) and self._cats(p) == cats:
                     rows.append(self._unit(p))
                     break
         return np.array(rows) if rows else np.empty((0, self.box.dim))

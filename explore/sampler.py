@@ -182,7 +182,8 @@ class SurrogateSampler(BaseSampler):
                  model: str = "auto", model_options: Mapping | None = None,
                  stall_window: int = 8, startup: str = "random", warp: str = "auto",
                  low_fidelity=None, low_fidelity_start: int | None = None,
-                 low_fidelity_local: int | None = None, low_fidelity_name: str = "cheap"):
+                 low_fidelity_local: int | None = None, low_fidelity_name: str = "cheap",
+                 design_lock=None):
         if warp not in ("auto", "log", "none"):
             raise ValueError(f"warp must be 'auto', 'log' or 'none', but got {warp!r}")
         self.warp = warp
@@ -229,7 +230,7 @@ class SurrogateSampler(BaseSampler):
         self.low_fidelity_name = str(low_fidelity_name)
         #: held (``acquire``/``release``) while a proposal is checked against the designs seen
         #: and claimed (:meth:`_claim`); None: no lock (one process, one trial at a time)
-        self.design_lock = None
+        self.design_lock = design_lock
 
     def reseed_rng(self, seed: int | None = None) -> None:
         """New random streams for the candidate pool and the helper samplers (the Sobol

@@ -68,3 +68,21 @@ def test_optunas_samplers_under_claims_keep_sampling_and_hold_the_lock(inner):
     assert len(d) == 14 and len({tuple(x) for x in d}) == 14
     assert lock.acquired == 14 and lock.depth == 0
     assert study.best_value < 0.5  # still optimising: near the corner (0 there)
+
+
+def test_a_category_makes_a_design_distinct_and_survives_a_move():
+    """With a categorical variable the corner repeats only within one category: the corner
+    with the other category is a new design; a moved design keeps its category."""
+    dists = DISTS | {"m": optuna.distributions.CategoricalDistribution(["x", "y"])}
+
+    class CornerCat(Corner):
+        def sample_independent(self, study, trial, name, dist):
+            return {"a": 1.0, "b": -2.0, "m": "xy"[trial.number % 2]}[name]
+
+    study = optuna.create_study(sampler=ClaimingSampler(CornerCat(seed=0), dists, seed=1))
+    study.optimize(lambda t: t.suggest_float("a", 0.0, 1.0) + t.suggest_float("b", -2.0, 3.0)
+                   + (t.suggest_categorical("m", ["x", "y"]) == "y"), n_trials=6)
+    p = [t.params for t in study.trials]
+    assert p[0] == {"a": 1.0, "b": -2.0, "m": "x"} and p[1] == {"a": 1.0, "b": -2.0, "m": "y"}
+    assert [q["m"] for q in p] == ["x", "y"] * 3  # kept through the moves
+    assert len({tuple(sorted(q.items())) for q in p}) == 6

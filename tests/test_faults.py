@@ -309,6 +309,31 @@ def test_four_workers_spend_a_budget_of_six_exactly(tmp_path, run, request):
     _exact_budget_run(tmp_path, url, run)
 
 
+@pytest.mark.parametrize("sampler", ["gp", "tpe"])
+def test_four_workers_with_optunas_samplers_never_solve_one_design_twice(tmp_path, sampler):
+    """Optuna's GPSampler and TPE in a campaign of four workers (a second between budget count
+    and ask, ``CHICANE_CLAIM_DELAY_S``, so that the workers sample side by side), 3 start-up
+    designs, then model proposals on a 1-D box whose optimum is near its bound: every design
+    is claimed under the budget gate (explore.claims), so the 10 completed solves are 10
+    designs and each trial's claim equals its params. With the claims switched off the last
+    assertion fails (no claim); in the runs tried the samplers did not happen to repeat a
+    design here, so that a repeat is moved is shown on a sampler that always repeats
+    (tests/test_claims.py)."""
+    path = tmp_path / "c.toml"
+    path.write_text(campaign_spec(
+        f"claims-{sampler}", solves=10, design={"cpsr": [2.0, 5.0]}, seed=3, refine_top=0,
+        sampler=sampler, n_startup=3,
+        evaluator={"time_limit_s": 120, "lease_s": 30, "warm_start": True}))
+    root = tmp_path / "c"
+    CampaignFolder.create_or_open(load_spec(path), root, "")
+    workers = [start_worker(root, "", CHICANE_CLAIM_DELAY_S="1.0") for _ in range(4)]
+    for w in workers:
+        assert w.wait(timeout=900) == 0, w.stderr.read()
+    study = check_campaign(root, "", 10)  # 10 completed, each design once, checksums
+    for t in completed(study).values():
+        assert t.system_attrs["chicane:design"] == t.params
+
+
 def test_database_restart_while_workers_run(tmp_path, pg_server, pg_url):
     spec_path, root = make_campaign(tmp_path, pg_url, name="restart", solves=8, lease=30,
                                     outage=180)

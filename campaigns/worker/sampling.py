@@ -73,8 +73,11 @@ class TimedSampler(optuna.samplers.BaseSampler):
         self.inner.reseed_rng()
 
 
-def make_campaign_sampler(spec):
-    """The campaign's sampler for this worker process.
+def make_campaign_sampler(spec, lock=None):
+    """The campaign's sampler for this worker process; every model-based sampler claims its
+    designs under ``lock`` (the campaign's budget gate; None in one process): the surrogate
+    sampler itself, Optuna's GP, TPE and random samplers through
+    :class:`explore.claims.ClaimingSampler`, so that no two workers solve one design.
 
     Workers of one campaign must not draw the same random numbers (a resumed or second worker
     seeded like the first would propose the first worker's designs again), so the random
@@ -108,10 +111,12 @@ def make_campaign_sampler(spec):
                 cheap.update(low_fidelity_start=max(4, math.ceil(10 * d / (d + 1))),
                              low_fidelity_local=0)
         sampler = make_sampler("surrogate", dists, spec.seed, n_startup_trials=spec.n_startup,
-                               model_options=spec.surrogate or None, **cheap)
+                               model_options=spec.surrogate or None, design_lock=lock, **cheap)
         sampler.reseed_rng(worker_seed)
         return sampler
-    if spec.sampler in ("gp", "tpe"):
-        return make_sampler(spec.sampler, dists, worker_seed, n_startup_trials=spec.n_startup)
-    return make_sampler(spec.sampler, dists, worker_seed)
+    from explore.claims import ClaimingSampler
+
+    options = {"n_startup_trials": spec.n_startup} if spec.sampler in ("gp", "tpe") else {}
+    inner = make_sampler(spec.sampler, dists, worker_seed, **options)
+    return ClaimingSampler(inner, dists, lock=lock, seed=worker_seed + 1)
 

@@ -134,15 +134,13 @@ class _Solver:
         self._pending = None
         self._deferred = None
         storage = self.retry(lambda: folder.storage(), "opening the storage")
-        sampler = TimedSampler(make_campaign_sampler(spec))
+        self.gate = BudgetGate(folder, spec.name)
+        # every sampler checks and claims its proposal under the gate: two workers that fitted
+        # the same models at once would otherwise propose one design twice
+        sampler = TimedSampler(make_campaign_sampler(spec, lock=self.gate))
         study = self.retry(lambda: optuna.load_study(study_name=spec.name, storage=storage,
                                                      sampler=sampler), "loading the study")
         dists = distributions_of(spec)
-        self.gate = BudgetGate(folder, spec.name)
-        if hasattr(sampler.inner, "design_lock"):
-            # the surrogate sampler checks and claims its proposal under the gate: two workers
-            # that fitted the same models at once would otherwise propose one design twice
-            sampler.inner.design_lock = self.gate
         evaluator = LapTimeEvaluator(spec, folder)
         done = 0
         last_reap = -math.inf
