@@ -10,9 +10,6 @@ left out, unit-box inputs, unit-box gradients of the lap) and the same 5 folds
   steps, one start); ``gek-se-lbfgs`` / ``gek-m52-lbfgs``: the same class with L-BFGS-B (200
   iterations, 5 starts) and the squared-exponential or Matern-5/2 kernel;
 * ``gp``: chicane's values-only GP;
-* ``se-lbfgs`` / ``m52-lbfgs``: a GEK with a squared-exponential or Matern-5/2 kernel whose
-  derivative blocks come from ``torch.func`` (kernel differentiated, not written out),
-  hyperparameters by L-BFGS-B within bounds from 5 starts;
 * ``gpytorch-rbf`` / ``gpytorch-m52``: gpytorch's ``RBFKernelGrad`` / ``Matern52KernelGrad``
   with a multitask likelihood (one noise per output), Adam 150 steps, 3 starts (skipped when
   gpytorch is not installed).
@@ -94,102 +91,6 @@ def chicane_model(kind: str, seed: int):
     return fit_predict
 
 
-# -- a GEK whose derivative blocks come from differentiating the kernel ----------------------
-def _k_se(r2):
-    return torch.exp(-0.5 * r2)
-
-
-def _k_m52(r2):
-    r = torch.sqrt(r2 + 1e-12)
-    s5 = math.sqrt(5.0) * r
-    return (1.0 + s5 + 5.0 / 3.0 * r2) * torch.exp(-s5)
-
-
-def derivative_cov(A, B, ell, kernel, grads_a=True, grads_b=True):
-    """Covariance of (f, grad f) at A with (f, grad f) at B for the stationary kernel
-    ``kernel(r2)`` of the scaled squared distance, by torch.func differentiation."""
-    from torch.func import grad, jacrev, vmap
-
-    def k(a, b):
-        return kernel((((a - b) / ell) ** 2).sum())
-
-    pairs = lambda f: vmap(vmap(f, (None, 0)), (0, None))(A, B)  # noqa: E731
-    m, n, d = len(A), len(B), A.shape[1]
-    top = [pairs(k)]
-    if grads_b:
-        top.append(pairs(grad(k, 1)).reshape(m, n * d))
-    rows = [torch.cat(top, 1)]
-    if grads_a:
-        low = [pairs(grad(k, 0)).permute(0, 2, 1).reshape(m * d, n)]
-        if grads_b:
-            low.append(pairs(jacrev(grad(k, 0), 1)).permute(0, 2, 1, 3).reshape(m * d, n * d))
-        rows.append(torch.cat(low, 1))
-    return torch.cat(rows, 0)
-
-
-class FuncGEK:
-    """GEK with hyperparameters (log length scales, signal, value and gradient noise) by
-    L-BFGS-B from ``starts`` points inside fixed bounds."""
-
-    def __init__(self, kernel, starts: int = 5):
-        self.kernel, self.starts = kernel, starts
-
-    def _nll(self, th, X, t, n, d):
-        ell, sf2, sn2, sg2 = torch.exp(th[:d]), torch.exp(th[d]), torch.exp(th[d + 1]), \
-            torch.exp(th[d + 2])
-        K = sf2 * derivative_cov(X, X, ell, self.kernel)
-        K = K + torch.diag(torch.cat([sn2.expand(n), sg2.expand(len(t) - n)]) + 1e-9)
-        L, info = torch.linalg.cholesky_ex(K)
-        if info:
-            return None, None
-        a = torch.cholesky_solve(t[:, None], L)
-        return 0.5 * (t[:, None] * a).sum() + torch.log(torch.diagonal(L)).sum(), (L, a)
-
-    def fit(self, U, y, G):
-        from scipy.optimize import minimize
-
-        X = torch.as_tensor(U, dtype=torch.float64)
-        n, d = X.shape
-        self.mu, self.sd = float(y.mean()), float(y.std()) or 1.0
-        t = torch.cat([torch.as_tensor((y - self.mu) / self.sd),
-                       torch.as_tensor(G / self.sd).reshape(-1)])
-        lo = np.log([0.05] * d + [1e-2, 1e-6, 1e-6])
-        hi = np.log([10.0] * d + [1e2, 1.0, 1.0])
-        rng = np.random.default_rng(0)
-        best = (np.inf, None)
-        for r in range(self.starts):
-            th0 = np.log([0.5] * d + [1.0, 1e-3, 1e-3]) if r == 0 else rng.uniform(lo, hi)
-
-            def f(th):
-                tt = torch.tensor(th, requires_grad=True)
-                v, _ = self._nll(tt, X, t, n, d)
-                if v is None:
-                    return 1e10, np.zeros_like(th)
-                v.backward()
-                return float(v), tt.grad.numpy()
-
-            res = minimize(f, th0, jac=True, method="L-BFGS-B",
-                           bounds=list(zip(lo, hi, strict=True)), options=dict(maxiter=200))
-            if res.fun < best[0]:
-                best = (res.fun, res.x)
-        self.th, self.X, self.d = torch.tensor(best[1]), X, d
-        _, (self.L, self.a) = self._nll(self.th, X, t, n, d)
-        return self
-
-    def predict(self, Uq):
-        ell, sf2 = torch.exp(self.th[: self.d]), torch.exp(self.th[self.d])
-        ks = sf2 * derivative_cov(torch.as_tensor(Uq), self.X, ell, self.kernel, False, True)
-        mean = (ks @ self.a).squeeze(-1)
-        v = torch.linalg.solve_triangular(self.L, ks.T, upper=False)
-        var = (sf2 - (v**2).sum(0)).clamp_min(1e-12)
-        return (mean * self.sd + self.mu).detach().numpy(), (
-            torch.sqrt(var) * self.sd).detach().numpy()
-
-
-def func_gek(kernel):
-    return lambda Ut, yt, Gt, Uq: FuncGEK(kernel).fit(Ut, yt, Gt).predict(Uq)
-
-
 # -- gpytorch's derivative kernels ----------------------------------------------------------
 def gpytorch_gek(kind: str, steps: int = 150, starts: int = 3):
     import gpytorch
@@ -245,8 +146,7 @@ def gpytorch_gek(kind: str, steps: int = 150, starts: int = 3):
 def models(seed: int) -> dict:
     """The models, the campaign's own with its seed (as its report builds them)."""
     out = {"ensemble": chicane_model("ensemble", seed), "gp": chicane_model("gp", seed),
-           **{k: chicane_model(k, seed) for k in GEK_SETTINGS}, "se-lbfgs": func_gek(_k_se),
-           "m52-lbfgs": func_gek(_k_m52)}
+           **{k: chicane_model(k, seed) for k in GEK_SETTINGS}}
     try:
         import gpytorch  # noqa: F401
 

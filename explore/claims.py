@@ -15,9 +15,26 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from .space import is_numeric, numeric_box
+from .space import is_numeric, numeric_box, params_from_unit
 
-DESIGN = "chicane:design"
+DESIGN = "chicane:design"  # the design a proposal claimed, before Optuna writes the params
+MOVE_SCALES = (0.01, 0.03, 0.1, 0.3)  # of the unit box, widening, 8 tries each
+
+
+def repeats(seen: np.ndarray, u, tol: float = 1e-6) -> bool:
+    """``u`` (unit box) is within ``tol`` of one of the designs ``seen``."""
+    return bool(len(seen)) and bool(np.sqrt(((seen - u) ** 2).sum(1)).min() < tol)
+
+
+def move_off(u: np.ndarray, rng, make, is_repeat):
+    """(params, scale) of the first random point around ``u`` (``make`` turns a unit-box point
+    into params) that ``is_repeat`` does not reject, or (None, None)."""
+    for scale in MOVE_SCALES:
+        for _ in range(8):
+            p = make(np.clip(u + scale * rng.standard_normal(u.shape), 0.0, 1.0))
+            if not is_repeat(p):
+                return p, scale
+    return None, None
 
 
 class ClaimingSampler(optuna.samplers.BaseSampler):
@@ -72,20 +89,15 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
             cats = self._cats(params)
             seen = self._seen(study, trial, cats)
             u = self._unit(params)
-            if _repeats(seen, u):
-                for scale in (0.01, 0.03, 0.1, 0.3):
-                    moved = None
-                    for _ in range(8):
-                        p = {**params, **self._params(np.clip(
-                            u + scale * self._rng.standard_normal(u.shape), 0.0, 1.0))}
-                        if not _repeats(seen, self._unit(p)):
-                            moved = p
-                            break
-                    if moved is not None:
-                        study._storage.set_trial_system_attr(trial._trial_id,
-                                                             "chicane:repeat_moved", scale)
-                        params = moved
-                        break
+            if repeats(seen, u):
+                moved, scale = move_off(
+                    u, self._rng, lambda v: {**params, **params_from_unit(
+                        v, self.box, self.distributions)},
+                    lambda p: repeats(seen, self._unit(p)))
+                if moved is not None:
+                    study._storage.set_trial_system_attr(trial._trial_id,
+                                                         "chicane:repeat_moved", scale)
+                    params = moved
             study._storage.set_trial_system_attr(trial._trial_id, DESIGN, dict(params))
             return params
         finally:
@@ -94,19 +106,6 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
 
     def _unit(self, params: dict) -> np.ndarray:
         return self.box.to_unit(np.array([[params[n] for n in self.box.names]], dtype=float))[0]
-
-    def _params(self, u: np.ndarray) -> dict:
-        x = self.box.from_unit(u[None])[0]
-        out = {}
-        for name, v in zip(self.box.names, x, strict=True):
-            dist = self.distributions[name]
-            if isinstance(dist, optuna.distributions.IntDistribution):
-                v = int(round(v))
-            elif getattr(dist, "step", None):
-                v = dist.low + round((v - dist.low) / dist.step) * dist.step
-            out[name] = float(min(max(v, dist.low), dist.high)) if not isinstance(
-                v, int) else v
-        return out
 
     def _cats(self, params: dict) -> tuple:
         return tuple(params.get(n) for n in self.categorical)
@@ -125,6 +124,3 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
                     break
         return np.array(rows) if rows else np.empty((0, self.box.dim))
 
-
-def _repeats(seen: np.ndarray, u, tol: float = 1e-6) -> bool:
-    return bool(len(seen)) and bool(np.sqrt(((seen - u) ** 2).sum(1)).min() < tol)

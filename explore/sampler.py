@@ -48,7 +48,7 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 import torch
-from optuna.distributions import BaseDistribution, IntDistribution
+from optuna.distributions import BaseDistribution
 from optuna.samplers import BaseSampler, GPSampler, RandomSampler
 from optuna.search_space import IntersectionSearchSpace
 from optuna.trial import FrozenTrial, TrialState
@@ -64,8 +64,9 @@ from surrogates import (
 from surrogates.gek import GradientGP
 from surrogates.table import subset_rows
 
+from .claims import DESIGN, move_off, repeats
 from .fidelity import log_shift
-from .space import as_distributions, is_numeric, numeric_box
+from .space import as_distributions, is_numeric, numeric_box, params_from_unit
 
 __all__ = ["SurrogateSampler", "constraints_of"]
 
@@ -78,7 +79,6 @@ GP_MAX = 500
 GP_BEST = 100
 PROPOSAL = "chicane:proposal"
 PREDICTED = "chicane:predicted"
-DESIGN = "chicane:design"  # the design a proposal claimed, before Optuna writes the params
 TARGET = "value"
 
 
@@ -295,17 +295,9 @@ class SurrogateSampler(BaseSampler):
         if predicted is not None:
             study._storage.set_trial_system_attr(trial._trial_id, PREDICTED, float(predicted))
 
-    def _to_params(self, u: np.ndarray, box: DesignBox, search_space) -> dict:
-        x = box.from_unit(np.clip(u, 0.0, 1.0))
-        out = {}
-        for name, val in zip(box.names, x, strict=True):
-            d = search_space[name]
-            if isinstance(d, IntDistribution):
-                val = int(np.clip(round((val - d.low) / d.step) * d.step + d.low, d.low, d.high))
-            else:
-                val = float(np.clip(val, d.low, d.high))
-            out[name] = val
-        return out
+    @staticmethod
+    def _to_params(u: np.ndarray, box: DesignBox, search_space) -> dict:
+        return params_from_unit(u, box, search_space)
 
     def sample_relative(self, study, trial, search_space) -> dict:
         if not search_space:
@@ -366,30 +358,24 @@ class SurrogateSampler(BaseSampler):
             others = self._other_trials(study, trial)
             seen = self._unit_designs(box, others)
 
-            def repeats(p):
+            def is_repeat(p):
                 x = np.array([[p[n] for n in box.names]], dtype=float)
-                return self._repeats(seen, box.to_unit(x)[0])
+                return repeats(seen, box.to_unit(x)[0])
 
-            if repeats(params):
+            if is_repeat(params):
                 u = box.to_unit(np.array([[params[n] for n in box.names]], dtype=float))[0]
                 claimed = [t for t in others if not all(n in t.params for n in box.names)]
-                if self._repeats(self._unit_designs(box, claimed), u):
+                if repeats(self._unit_designs(box, claimed), u):
                     # the race the claim closes: another worker's proposal, not yet stored
                     study._storage.set_trial_system_attr(trial._trial_id, "chicane:claim_race",
                                                          True)
-                for scale in (0.01, 0.03, 0.1, 0.3):
-                    moved = None
-                    for _ in range(8):
-                        v = np.clip(u + scale * self._rng.standard_normal(u.shape), 0.0, 1.0)
-                        p = self._to_params(v, box, search_space)
-                        if not repeats(p):
-                            moved = p
-                            break
-                    if moved is not None:
-                        study._storage.set_trial_system_attr(trial._trial_id,
-                                                             "chicane:repeat_moved", scale)
-                        params = moved
-                        break
+                moved, scale = move_off(u, self._rng,
+                                        lambda v: self._to_params(v, box, search_space),
+                                        is_repeat)
+                if moved is not None:
+                    study._storage.set_trial_system_attr(trial._trial_id,
+                                                         "chicane:repeat_moved", scale)
+                    params = moved
             study._storage.set_trial_system_attr(trial._trial_id, DESIGN, dict(params))
             return params
         finally:
@@ -410,7 +396,7 @@ class SurrogateSampler(BaseSampler):
         if not params or not all(n in params for n in box.names):
             return None
         x = np.array([[params[n] for n in box.names]], dtype=float)
-        if self._repeats(self._seen_designs(study, trial, box), box.to_unit(x)[0]):
+        if repeats(self._seen_designs(study, trial, box), box.to_unit(x)[0]):
             # The GP-EI's optimiser returned a design already evaluated (or running): on a
             # deterministic objective a wasted evaluation. Seen on Branin (seed 7, log scale):
             # the same box-edge design 9 times in 40 evaluations. The sampler's own acquisition
@@ -448,10 +434,7 @@ class SurrogateSampler(BaseSampler):
                     break
         return box.to_unit(np.array(rows, dtype=float)) if rows else np.empty((0, box.dim))
 
-    @staticmethod
-    def _repeats(seen: np.ndarray, u, tol: float = 1e-6) -> bool:
-        """``u`` (unit box) is within ``tol`` of one of the designs ``seen``."""
-        return bool(len(seen)) and bool(np.sqrt(((seen - u) ** 2).sum(1)).min() < tol)
+
 
     def _shadow_study(self, study, trial, box):
         """A throwaway in-memory study for Optuna's GP: feasible results on the scale

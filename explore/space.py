@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+import numpy as np
 from optuna.distributions import (
     BaseDistribution,
     FloatDistribution,
@@ -15,7 +16,7 @@ from surrogates import DesignBox, Variable
 
 from .errors import ExploreError
 
-__all__ = ["as_distributions", "numeric_box"]
+__all__ = ["as_distributions", "numeric_box", "params_from_unit"]
 
 
 def as_distributions(space: Mapping) -> dict[str, BaseDistribution]:
@@ -58,3 +59,18 @@ def numeric_box(distributions: Mapping[str, BaseDistribution]) -> DesignBox:
 
 def is_numeric(d: BaseDistribution) -> bool:
     return isinstance(d, (FloatDistribution, IntDistribution))
+
+
+def params_from_unit(u: np.ndarray, box: DesignBox, distributions) -> dict:
+    """The params of the unit-box point ``u`` (clipped into the box): int variables rounded to
+    their step, floats clipped to their range."""
+    x = box.from_unit(np.clip(u, 0.0, 1.0))
+    out = {}
+    for name, val in zip(box.names, x, strict=True):
+        d = distributions[name]
+        if isinstance(d, IntDistribution):
+            val = int(np.clip(round((val - d.low) / d.step) * d.step + d.low, d.low, d.high))
+        else:
+            val = float(np.clip(val, d.low, d.high))
+        out[name] = val
+    return out

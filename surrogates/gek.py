@@ -42,12 +42,9 @@ OPTIMIZERS = ("adam", "lbfgs")
 _SQRT5 = math.sqrt(5.0)
 
 
-def _profile(s: torch.Tensor, kernel: str):
-    """kappa(s), kappa'(s), kappa''(s) of the kernel as a function of the scaled squared
+def _matern52(s: torch.Tensor):
+    """kappa(s), kappa'(s), kappa''(s) of Matern-5/2 as a function of the scaled squared
     distance s (module docstring)."""
-    if kernel == "se":
-        k = torch.exp(-0.5 * s)
-        return k, -0.5 * k, 0.25 * k
     r = torch.sqrt(s.clamp_min(1e-30))  # clamped: no infinite d r / d s at r = 0
     e = torch.exp(-_SQRT5 * r)
     return (1.0 + _SQRT5 * r + 5.0 / 3.0 * s) * e, -5.0 / 6.0 * (1.0 + _SQRT5 * r) * e, \
@@ -96,7 +93,7 @@ class GradientGP(Surrogate):
         # gradient sums in the same order), so bitwise the same fits and predictions
         se = self.params.get("kernel", "se") == "se"
         s = (diff**2 * inv2).sum(-1)
-        k, k1, k2 = (torch.exp(-0.5 * s), None, None) if se else _profile(s, "matern52")
+        k, k1, k2 = (torch.exp(-0.5 * s), None, None) if se else _matern52(s)
         D = diff * inv2  # (m, n, d): (a_i - b_i) / l_i^2
         m, n, d = D.shape
         kd = k[..., None] * D if se else -2.0 * k1[..., None] * D  # cov(f(a), grad f(b))
