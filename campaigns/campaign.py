@@ -286,9 +286,10 @@ def _candidate(kind: str, box, spec):
     if kind == "deep-ensemble":
         return S.DeepEnsemble(box, target=TARGET, seed=spec.seed, **dict(spec.surrogate))
     if kind == "gradient-gp":
-        from explore.sampler import GEK_MAX
+        from explore.sampler import GEK_MAX, GEK_SETTINGS
 
-        return S.GradientGP(box, target=TARGET, seed=spec.seed, max_data=GEK_MAX)
+        return S.GradientGP(box, target=TARGET, seed=spec.seed, max_data=GEK_MAX, starts=5,
+                            steps=200, **GEK_SETTINGS)
     return S.GaussianProcessSurrogate(box, target=TARGET, seed=spec.seed)
 
 

@@ -71,6 +71,11 @@ from .space import as_distributions, is_numeric, numeric_box, params_from_unit
 __all__ = ["SurrogateSampler", "constraints_of"]
 
 GEK_MAX = 1200  # value + gradient data the gradient-enhanced GP conditions on, at most
+#: the gradient-enhanced GP's kernel and fit: Matern-5/2 fitted by multi-start L-BFGS-B.
+#: Measured on 16 real campaigns' 5-fold cross-validation (``bench/gek_folds.py``): median R2
+#: 0.945 against 0.654 for the squared exponential fitted by 80 Adam steps, which extrapolates
+#: wildly where a limit starts to bind (a corner design off by 0.54 s against a spread of 0.14 s).
+GEK_SETTINGS = dict(kernel="matern52", optimizer="lbfgs")
 #: finished trials Optuna's GP-EI (the ``gp`` and ``gp-fallback`` proposals) is fitted on, at
 #: most: its kernel fit costs O(n^3) per likelihood evaluation, and in a 2-hour chaos soak the
 #: median ask grew from 2 s to 85 s at 1300 trials, 88% of it in that fit (py-spy). Beyond it,
@@ -787,8 +792,10 @@ class SurrogateSampler(BaseSampler):
             # ~0.15 s at 1200 data); at 300 trials in 8-D on one core a suggestion took 5.6 s
             # with 10 steps through the Cholesky backward, 1.2 s now (profiled side by side)
             warm = 3 if len(sub) * (box.dim + 1) > 600 else None
-            model = GradientGP(box, target=TARGET, seed=seed, init=init, steps=40,
-                               warm_steps=warm).fit(sub)
+            n_data = len(sub) * (box.dim + 1)
+            model = GradientGP(box, target=TARGET, seed=seed, init=init, steps=200,
+                               warm_steps=warm, starts=5 if n_data <= 600 else 2,
+                               **GEK_SETTINGS).fit(sub)
             state["gek_theta"] = model.theta.numpy()
             if full:
                 state["since"] = 0
