@@ -6,18 +6,21 @@ left out, unit-box inputs, unit-box gradients of the lap) and the same 5 folds
 (``surrogates.validation.cross_validate``'s permutation with the spec's seed). Models:
 
 * ``ensemble``: chicane's deep ensemble (values and gradients, the report's default);
-* ``gek``: chicane's GEK as the report and sampler build it (squared exponential, Adam, 80
-  steps, one start); ``gek-se-lbfgs`` / ``gek-m52-lbfgs``: the same class with L-BFGS-B (200
-  iterations, 5 starts) and the squared-exponential or Matern-5/2 kernel;
+* ``gek``: chicane's GEK with the class's defaults (squared exponential, Adam, 80 steps, one
+  start); ``gek-se-lbfgs`` / ``gek-m52-lbfgs``: the same class with L-BFGS-B (200
+  iterations, 5 starts) and the squared-exponential or Matern-5/2 kernel (the latter is what
+  the report and the sampler build, ``explore.models.GEK_SETTINGS``);
 * ``gp``: chicane's values-only GP;
 * ``gpytorch-rbf`` / ``gpytorch-m52``: gpytorch's ``RBFKernelGrad`` / ``Matern52KernelGrad``
   with a multitask likelihood (one noise per output), Adam 150 steps, 3 starts (skipped when
   gpytorch is not installed).
 
 Prints per folder R2 / Kendall tau of the pooled out-of-fold predictions, and the median R2
-and tau per model over the folders. Run: ``.venv/bin/python bench/gek_folds.py DIR [DIR ...]``
-(a campaign folder each; ``--models`` picks some). Small data (10-40 rows): a minute or two
-per folder on one core.
+and tau per model over the folders; with ``--worst``, per model also the row with the largest
+out-of-fold error, its share of the squared error and the R2 of the other rows (does one
+design, a kink at a bound, decide the score?). Run:
+``.venv/bin/python bench/gek_folds.py DIR [DIR ...]`` (a campaign folder each; ``--models``
+picks some). Small data (10-40 rows): a minute or two per folder on one core.
 """
 
 from __future__ import annotations
@@ -64,7 +67,13 @@ def cross_validate(U, y, G, seed, fit_predict) -> dict:
     for k in np.unique(fold):
         test = fold == k
         mean[test], std[test] = fit_predict(U[~test], y[~test], G[~test], U[test])
-    return metrics(y, mean, std)
+    out = metrics(y, mean, std)
+    sq = (mean - y) ** 2
+    worst = int(np.argmax(sq))
+    rest = np.arange(len(y)) != worst
+    out["worst_row"], out["worst_share"] = worst, float(sq[worst] / sq.sum())
+    out["r2_without_worst"] = float(1.0 - sq[rest].sum() / ((y[rest] - y[rest].mean()) ** 2).sum())
+    return out
 
 
 # -- chicane's own models -------------------------------------------------------------------
@@ -160,6 +169,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", nargs="+", type=Path)
     parser.add_argument("--models", nargs="*", default=None)
+    parser.add_argument("--worst", action="store_true")
     args = parser.parse_args()
     torch.set_default_dtype(torch.float64)
     torch.set_num_threads(1)
@@ -173,6 +183,9 @@ def main() -> int:
             r = cross_validate(U, y, G, seed, fp)
             scores[name].append((r["r2"], r["kendall_tau"]))
             cells.append(f"{name} {r['r2']:.3f}/{r['kendall_tau']:.2f}")
+            if args.worst:
+                cells[-1] += (f" (row {r['worst_row']} {r['worst_share']:.0%} of the squared "
+                              f"error; R2 without it {r['r2_without_worst']:.3f})")
         print(f"{root} ({len(y)} rows, {U.shape[1]}-D): " + "  ".join(cells), flush=True)
     print("\nmedian over folders, R2 / Kendall tau:")
     for name, v in scores.items():

@@ -4,7 +4,7 @@ A study of N finished trials on Branin (2-D, values only; the function and box o
 ``bench/explore_bench.py``, whose import also pins torch to one thread, as a campaign's solver
 processes run the sampler) plus 4 running ones; one proposal
 by the sampler's GP-EI path (its shadow study, then Optuna's ``GPSampler.sample_relative``),
-timed ``--repeats`` times for each N, capped (the default ``explore.sampler.GP_MAX``) and
+timed ``--repeats`` times for each N, capped (the default ``explore.optuna_gp.GP_MAX``) and
 uncapped. Quote the medians, measured side by side in one run.
 
 Run: ``.venv/bin/python bench/sampler_scale.py --sizes 250 500 1000 1300 --repeats 3``
@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from explore_bench import PROBLEMS  # noqa: E402 - the benchmark problems, defined once
 
 import explore  # noqa: E402
-import explore.sampler as es  # noqa: E402
+import explore.optuna_gp as es  # noqa: E402
 
 BRANIN, SPACE, _ = PROBLEMS["branin"]
 
@@ -46,11 +46,11 @@ def proposal_s(n: int, seed: int) -> float:
     trial = study._storage.get_trial(study._storage.create_new_trial(study._study_id))
     box = explore.numeric_box(dists)
     t0 = time.perf_counter()
-    shadow, st = smp._shadow_study(study, trial, box)
+    shadow, st = smp.gp.shadow_study(study, trial, box, smp.output)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        space_ = smp._fallback.infer_relative_search_space(shadow, st)
-        smp._fallback.sample_relative(shadow, st, space_)
+        space_ = smp.gp.raw.infer_relative_search_space(shadow, st)
+        smp.gp.raw.sample_relative(shadow, st, space_)
     return time.perf_counter() - t0
 
 

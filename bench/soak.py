@@ -320,8 +320,8 @@ class Soak:
         dups = {k: v for k, v in keys.items() if len(v) > 1}
         if dups:
             violations.append(f"designs solved twice: {list(dups.values())}")
-        # proposals that met another worker's claim on the same design (explore.sampler
-        # SurrogateSampler._claim) and moved away from it: each would otherwise be solved twice
+        # proposals that met another worker's claim on the same design (explore.claims.claim
+        # in any sampler) and moved away from it: each would otherwise be solved twice
         claim_races = sum(1 for t in trials if t.system_attrs.get("chicane:claim_race"))
         requeues = sum(1 for t in trials if "retry_of" in t.user_attrs
                        or "resolve_of" in t.user_attrs)

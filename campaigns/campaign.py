@@ -286,7 +286,7 @@ def _candidate(kind: str, box, spec):
     if kind == "deep-ensemble":
         return S.DeepEnsemble(box, target=TARGET, seed=spec.seed, **dict(spec.surrogate))
     if kind == "gradient-gp":
-        from explore.sampler import GEK_MAX, GEK_SETTINGS
+        from explore.models import GEK_MAX, GEK_SETTINGS
 
         return S.GradientGP(box, target=TARGET, seed=spec.seed, max_data=GEK_MAX, starts=5,
                             steps=200, **GEK_SETTINGS)
@@ -302,7 +302,7 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     as ``surrogates/lap_time.npz`` for the report and what-if; laps beyond
     :func:`lap_outliers` are left out of the regression, which uses at most
     :data:`REGRESSION_ROWS_MAX` feasible solves (a seeded random subset), and the GEK at most
-    ``explore.sampler.GEK_MAX`` values plus gradient components. The deep ensemble is
+    ``explore.models.GEK_MAX`` values plus gradient components. The deep ensemble is
     also exported numpy-only (``lap_time.lite.npz``) so that a what-if answered by it needs no
     torch. Files are ``.npz`` + JSON, never pickle. Returns the chosen model's cross-validation
     (with the candidates' scores under ``"candidates"``), or None with too few solves.

@@ -84,7 +84,7 @@ def fidelity_summary(study) -> dict | None:
     from optuna.trial import TrialState
     from scipy.stats import kendalltau
 
-    from explore.sampler import is_feasible
+    from explore.records import is_feasible
 
     name, evals, seconds, screened, pairs = None, 0, 0.0, 0, []
     full_n, full_s = 0, []

@@ -16,7 +16,8 @@ from .minimize import (
     refine_lbfgsb,
     run_objective,
 )
-from .sampler import SurrogateSampler, constraints_of, is_feasible
+from .records import constraints_of, is_feasible
+from .sampler import SurrogateSampler
 from .space import as_distributions, numeric_box
 
 __all__ = [

@@ -1,23 +1,23 @@
 """Design claims for any sampler: no two trials of a study evaluate one design.
 
-Owns: :class:`ClaimingSampler`, a wrapper around any Optuna sampler (GPSampler, TPE, random)
-that samples a trial's whole design at once, checks it against the designs evaluated,
-running or claimed by other trials, moves a repeat to the first nearby point that is not one,
-and writes the claim (``chicane:design``) before Optuna stores the params; the check and the
-claim are made under ``lock`` (a campaign's budget gate), so workers on several machines
-never claim one design twice. A deterministic objective learns nothing from a repeat.
-Touches the study's storage (system attributes of the trial being sampled) only.
+Owns: :func:`claim`, the check of a proposed design against the designs evaluated, running or
+claimed by the other trials, the move of a repeat to the first nearby point that is not one,
+and the claim itself (``chicane:design``, written before Optuna stores the params), made under
+a lock (a campaign's budget gate) so that workers on several machines never claim one design
+twice; and :class:`ClaimingSampler`, which gives those claims to any Optuna sampler (GPSampler,
+TPE, random) by sampling a trial's whole design at once. :class:`explore.sampler.SurrogateSampler`
+calls :func:`claim` for its model-based proposals. A deterministic objective learns nothing
+from a repeat. Touches the study's storage only through :mod:`explore.records`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import optuna
-from optuna.trial import TrialState
 
+from .records import CLAIM_RACE, DESIGN, REPEAT_MOVED, SEEN, record
 from .space import is_numeric, numeric_box, params_from_unit
 
-DESIGN = "chicane:design"  # the design a proposal claimed, before Optuna writes the params
 MOVE_SCALES = (0.01, 0.03, 0.1, 0.3)  # of the unit box, widening, 8 tries each
 
 
@@ -37,17 +37,74 @@ def move_off(u: np.ndarray, rng, make, is_repeat):
     return None, None
 
 
+def _unit(box, params: dict) -> np.ndarray:
+    return box.to_unit(np.array([[params[n] for n in box.names]], dtype=float))[0]
+
+
+def seen_designs(study, trial, box, categorical=(), cats: tuple = (), states=SEEN):
+    """(every design, the claimed ones): on the unit box, the designs of the trials in
+    ``states`` (evaluated, running and claimed) other than ``trial`` whose categories
+    (``categorical`` names) are ``cats``, and among them those counted by their claim alone
+    (Optuna has not written the params yet), in one storage read made when the check needs
+    it: a design that finished while the models were fitted would be in no earlier snapshot
+    (seen in a chaos soak: one corner design solved twice)."""
+    rows, claimed = [], []
+    for t in study.get_trials(deepcopy=False, states=states):
+        if t.number == trial.number:
+            continue
+        for source, p in (("params", t.params), ("claim", t.system_attrs.get(DESIGN) or {})):
+            if all(n in p for n in box.names) and tuple(p.get(n) for n in categorical) == cats:
+                rows.append(_unit(box, p))
+                if source == "claim":
+                    claimed.append(rows[-1])
+                break
+    empty = np.empty((0, box.dim))
+    return (np.array(rows) if rows else empty), (np.array(claimed) if claimed else empty)
+
+
+def claim(study, trial, params: dict, *, box, distributions, rng, lock=None,
+          categorical=()) -> dict:
+    """``params``, claimed for ``trial``; or, when they repeat another trial's design, the
+    first of a few random points around them (0.01 to 0.3 of the box, widening; categorical
+    values kept, and a design differs from another when its categories do) that does not.
+    Check and claim are made under ``lock`` (``acquire``/``release``; None: one process, one
+    trial at a time). Without the claim, two workers that fitted the same models to the same
+    results proposed the same corner design at once, each before the other's params were
+    stored: a chaos soak solved it twice (trials 14 and 15, CI of stop 27). A repeat that was
+    another worker's claim not yet stored is recorded (``chicane:claim_race``)."""
+    if lock is not None:
+        lock.acquire()
+    try:
+        cats = tuple(params.get(n) for n in categorical)
+        seen, claimed = seen_designs(study, trial, box, categorical, cats)
+        u = _unit(box, params)
+        if repeats(seen, u):
+            if repeats(claimed, u):
+                record(study, trial, CLAIM_RACE, True)
+            moved, scale = move_off(
+                u, rng, lambda v: {**params, **params_from_unit(v, box, distributions)},
+                lambda p: repeats(seen, _unit(box, p)))
+            if moved is not None:
+                record(study, trial, REPEAT_MOVED, scale)
+                params = moved
+        record(study, trial, DESIGN, dict(params))
+        return params
+    finally:
+        if lock is not None:
+            lock.release()
+
+
 class ClaimingSampler(optuna.samplers.BaseSampler):
-    """``inner`` with design claims over ``distributions`` (all numeric); ``lock`` (an
-    object with ``acquire``/``release``, or None for one process) guards check and claim;
-    ``seed`` drives the moves of repeated designs (0.01 to 0.3 of the box, widening)."""
+    """``inner`` with design claims over ``distributions``; ``lock`` (an object with
+    ``acquire``/``release``, or None for one process) guards check and claim; ``seed`` drives
+    the moves of repeated designs."""
 
     def __init__(self, inner, distributions, *, lock=None, seed: int | None = None):
         self.inner = inner
         self.distributions = dict(distributions)
         numeric = {n: d for n, d in self.distributions.items() if is_numeric(d)}
         self.box = numeric_box(numeric) if numeric else None  # None: nothing to move
-        self.categorical = [n for n in self.distributions if n not in numeric]
+        self.categorical = tuple(n for n in self.distributions if n not in numeric)
         self.lock = lock
         self._rng = np.random.default_rng(seed)
 
@@ -61,7 +118,10 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
         for name, dist in self.distributions.items():
             if name not in params:
                 params[name] = self.inner.sample_independent(study, trial, name, dist)
-        return self.claim(study, trial, params)
+        if self.box is None:
+            return params
+        return claim(study, trial, params, box=self.box, distributions=self.distributions,
+                     rng=self._rng, lock=self.lock, categorical=self.categorical)
 
     def sample_independent(self, study, trial, name, dist):
         return self.inner.sample_independent(study, trial, name, dist)
@@ -75,52 +135,3 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
     def reseed_rng(self):
         self.inner.reseed_rng()
         self._rng = np.random.default_rng()
-
-    # -- the claim -------------------------------------------------------------------------
-    def claim(self, study, trial, params: dict) -> dict:
-        """``params``, claimed for ``trial``; or, when they repeat another trial's design, the
-        first of a few random points around them that does not (categorical values kept; a
-        design differs from another when its categories do)."""
-        if self.box is None:
-            return params
-        if self.lock is not None:
-            self.lock.acquire()
-        try:
-            cats = self._cats(params)
-            seen = self._seen(study, trial, cats)
-            u = self._unit(params)
-            if repeats(seen, u):
-                moved, scale = move_off(
-                    u, self._rng, lambda v: {**params, **params_from_unit(
-                        v, self.box, self.distributions)},
-                    lambda p: repeats(seen, self._unit(p)))
-                if moved is not None:
-                    study._storage.set_trial_system_attr(trial._trial_id,
-                                                         "chicane:repeat_moved", scale)
-                    params = moved
-            study._storage.set_trial_system_attr(trial._trial_id, DESIGN, dict(params))
-            return params
-        finally:
-            if self.lock is not None:
-                self.lock.release()
-
-    def _unit(self, params: dict) -> np.ndarray:
-        return self.box.to_unit(np.array([[params[n] for n in self.box.names]], dtype=float))[0]
-
-    def _cats(self, params: dict) -> tuple:
-        return tuple(params.get(n) for n in self.categorical)
-
-    def _seen(self, study, trial, cats: tuple) -> np.ndarray:
-        """The numeric designs, on the unit box, of the other evaluated, running and claimed
-        trials with the categories ``cats``, in one storage read."""
-        rows = []
-        for t in study.get_trials(deepcopy=False, states=(
-                TrialState.COMPLETE, TrialState.FAIL, TrialState.RUNNING)):
-            if t.number == trial.number:
-                continue
-            for p in (t.params, t.system_attrs.get(DESIGN) or {}):
-                if all(n in p for n in self.box.names) and self._cats(p) == cats:
-                    rows.append(self._unit(p))
-                    break
-        return np.array(rows) if rows else np.empty((0, self.box.dim))
-

@@ -132,7 +132,7 @@ class CheapFidelity:
 
     def warp(self, v):
         """The scale the cheap GP models: ``log(v - min + delta)`` (``delta`` = 10% of median -
-        min of the cheap values) when ``log_warp``, else ``v`` (see ``SurrogateSampler._warp``:
+        min of the cheap values) when ``log_warp``, else ``v`` (see ``explore.warping.OutputWarp``:
         a box holds laps twice as long as the best, which otherwise set the GP's scales)."""
         v = np.asarray(v, float)
         if self.warp_params is None:
@@ -182,7 +182,7 @@ class CheapFidelity:
 
 def log_shift(y) -> tuple[float, float]:
     """``(lo, delta)`` of the output warping ``z = log(y - lo + delta)``: ``lo`` the smallest
-    value, ``delta`` 10% of median - smallest (``SurrogateSampler._warp`` and the cheap GP)."""
+    value, ``delta`` 10% of median - smallest (``explore.warping.OutputWarp`` and the cheap GP)."""
     y = np.asarray(y, float)
     lo = float(y.min())
     return lo, 0.1 * (float(np.median(y)) - lo)

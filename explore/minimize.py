@@ -17,7 +17,8 @@ from optuna.trial import TrialState
 from scipy.optimize import minimize as scipy_minimize
 
 from .errors import ExploreError, Infeasible, SolveFailed
-from .sampler import PROPOSAL, SurrogateSampler, is_feasible
+from .records import PROPOSAL, is_feasible
+from .sampler import SurrogateSampler
 from .space import as_distributions, numeric_box
 
 __all__ = ["minimize", "make_sampler", "evaluate_trial", "run_objective", "record_outcome",

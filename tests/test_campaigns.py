@@ -153,7 +153,9 @@ def test_surrogate_and_whatif_on_a_known_function(synthetic):
     # against the surrogate's prediction at that design
     assert best["best_lap_time_s"] == study.best_value
     assert best["delta_to_best_s"] == pytest.approx(best["lap_time_s"] - study.best_value)
-    assert best["delta_to_predicted_best_s"] == 0.0
+    # the same design on both rows of one batch: the GEK's BLAS products may round the two rows
+    # differently (6e-11 s measured with the Matern-5/2 GEK), far below any lap difference
+    assert best["delta_to_predicted_best_s"] == pytest.approx(0.0, abs=1e-9)
     assert abs(best["delta_to_best_s"]) < 3 * validation["rmse"]  # the model's error there
     assert "warning" not in best  # R2 > 0.9: no warning
     assert set(best) >= {"lap_time_s", "lap_time_std_s", "p_feasible", "delta_to_best_s"}

@@ -229,7 +229,7 @@ def test_infeasible_and_failed_designs_train_the_classifier():
 
     study = explore.minimize(objective, SPACE, 22, seed=4, sampler="surrogate")
     sampler = study.sampler
-    _, model, clf = sampler._cache["models"]
+    model, clf = sampler.models.latest
     assert clf is not None and clf.metadata["n_feasible"] < clf.metadata["n_train"]
     # The classifier trusts the feasible corner and distrusts the infeasible one.
     box = explore.numeric_box(explore.as_distributions(SPACE))
@@ -250,7 +250,7 @@ def test_ensemble_must_beat_the_gp_clearly_on_the_same_rows():
     standard errors. A lower RMSE within noise keeps the GP."""
     from types import SimpleNamespace
 
-    from explore.sampler import _clearly_better
+    from explore.models import clearly_better as _clearly_better
 
     r = np.random.default_rng(0)
     r_gp = r.standard_normal(40)
@@ -274,7 +274,7 @@ def test_output_warping_is_chosen_by_the_likelihood():
     import pandas as pd
 
     from explore.fidelity import log_shift
-    from explore.sampler import SurrogateSampler
+    from explore.warping import OutputWarp
     from surrogates import DesignBox
 
     box = DesignBox([("a", 0.0, 1.0), ("b", 0.0, 1.0), ("c", 0.0, 1.0)])
@@ -282,11 +282,10 @@ def test_output_warping_is_chosen_by_the_likelihood():
     X = pd.DataFrame(U, columns=list("abc"))
     for y, log in ((np.exp(4 * U.sum(1)), True), (U @ [1.0, 2.0, 3.0], False)):
         lo, delta = log_shift(y)
-        assert SurrogateSampler(seed=0)._use_log_warp(X, y, lo, delta, box, False) == log
+        assert OutputWarp()._use_log(X, y, lo, delta, box, False) == log
         # with gradients, or fixed by the user, there is no choice
-        assert SurrogateSampler(seed=0)._use_log_warp(X, y, lo, delta, box, True)
-        assert not SurrogateSampler(seed=0, warp="none")._use_log_warp(X, y, lo, delta, box,
-                                                                       False)
+        assert OutputWarp()._use_log(X, y, lo, delta, box, True)
+        assert not OutputWarp("none")._use_log(X, y, lo, delta, box, False)
 
 
 def _quad_study(sampler, dists):
@@ -310,7 +309,7 @@ def test_a_gp_proposal_that_repeats_an_evaluated_design_is_replaced(monkeypatch)
     smp = explore.SurrogateSampler(dists, seed=0, n_startup_trials=5)
     study = _quad_study(smp, dists)
     old = dict(study.trials[3].params)
-    for gp in (smp._fallback, smp._fallback_log):
+    for gp in (smp.gp.raw, smp.gp.log):
         monkeypatch.setattr(gp, "sample_relative", lambda *a, **k: dict(old))
     trial = study.ask(dists)
     attrs = study._storage.get_trial_system_attrs(trial._trial_id)
@@ -346,7 +345,7 @@ def test_two_workers_proposing_one_design_at_once_do_not_both_get_it(monkeypatch
     corner = {"a": 1.0, "b": -1.0, "c": 2.0}
     for smp in samplers:
         smp.design_lock = Lock()
-        for gp in (smp._fallback, smp._fallback_log):
+        for gp in (smp.gp.raw, smp.gp.log):
             monkeypatch.setattr(gp, "sample_relative", lambda *a, **k: dict(corner))
     # both trials asked, neither sampled: what two workers see between ask and params
     trials = [study.ask() for _ in samplers]
@@ -380,7 +379,7 @@ def test_the_gp_proposals_fit_a_bounded_share_of_a_big_study(monkeypatch):
     study holds the ``GP_BEST`` best feasible ones (EI needs the model right near the
     incumbent), a seeded random share of the others (the same for the same trial) and every
     running trial; the trial records how many were kept. Below the cap nothing changes."""
-    import explore.sampler as es
+    import explore.optuna_gp as es
 
     dists = explore.as_distributions(SPACE)
     smp = explore.SurrogateSampler(dists, seed=0)
@@ -402,7 +401,7 @@ def test_the_gp_proposals_fit_a_bounded_share_of_a_big_study(monkeypatch):
     box = explore.numeric_box(dists)
 
     def shadow_designs():
-        shadow, _ = smp._shadow_study(study, trial, box)
+        shadow, _ = smp.gp.shadow_study(study, trial, box, smp.output)
         done = [tuple(t.params[n] for n in box.names) for t in shadow.trials
                 if t.state == TrialState.COMPLETE]
         running = [t for t in shadow.trials if t.state == TrialState.RUNNING]

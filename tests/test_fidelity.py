@@ -86,7 +86,7 @@ def test_first_costly_design_is_the_cheap_models_best():
     x = np.array([trial.params[n] for n in SPACE])
     assert np.linalg.norm((x - OPT) / 2.0) < 0.05, x
     rec = study.trials[0].system_attrs["chicane:fidelity"]
-    assert rec["evals"] == smp._cache["cheap"].n_evals >= 40  # the start design is counted
+    assert rec["evals"] == smp.multi_fidelity.cheap.n_evals >= 40  # the start design is counted
     assert rec["value"] == pytest.approx(affine_cheap(trial.params), rel=1e-12)
 
 
@@ -167,9 +167,9 @@ def test_cheap_failures_are_counted_and_a_cheap_model_that_never_works_is_an_err
 
     smp = explore.SurrogateSampler(SPACE, seed=1, low_fidelity=half)
     study = explore.minimize(costly, SPACE, 3, seed=1, sampler=smp)
-    assert len(study.trials) == 3 and smp._cache["cheap"].n_failed > 0
+    assert len(study.trials) == 3 and smp.multi_fidelity.cheap.n_failed > 0
     assert study.trials[-1].system_attrs["chicane:fidelity"]["failed_total"] == \
-        smp._cache["cheap"].n_failed
+        smp.multi_fidelity.cheap.n_failed
 
     def never(p):
         return math.nan
@@ -187,7 +187,7 @@ def test_fidelity_summary_counts_every_cheap_evaluation_and_measures_the_predict
     study = explore.minimize(costly, SPACE, 6, seed=2, sampler=smp)
     fid = fidelity_summary(study)
     assert fid["cheap"]["fidelity"] == "qss"
-    assert fid["cheap"]["evaluations"] == smp._cache["cheap"].n_evals
+    assert fid["cheap"]["evaluations"] == smp.multi_fidelity.cheap.n_evals
     assert fid["full"]["solves"] == 6
     p = fid["prediction"]
     # costly = 2 (cheap - 7) exactly: the calibration recovers it, R^2 = 1, tau = 1
@@ -285,7 +285,7 @@ def test_the_prior_is_used_when_it_explains_the_costly_results_and_not_otherwise
         smp = explore.SurrogateSampler(SPACE, seed=4, low_fidelity=cheap)
         study = explore.minimize(costly_with_gradient, SPACE, 8, seed=4, sampler=smp)
         assert study.trials[-1].system_attrs["chicane:fidelity"]["prior"] is used
-        assert smp.last_calibration[2] == ("prior" if used else "plain")
+        assert smp.multi_fidelity.last_calibration[2] == ("prior" if used else "plain")
 
 
 def test_the_warm_started_coarse_lap_equals_a_cold_one(tmp_path):

@@ -15,8 +15,9 @@ created its trial (so completed + running never exceeds the budget, with any num
 on any number of machines), and whoever fails a trial and queues its design again, across both
 steps (otherwise a fresh design could take the slot the queued one is owed). The count is
 derived from the trials every time, never kept in a counter of its own, so a worker that dies
-holding the gate leaves nothing to repair. The surrogate sampler also holds it, briefly, to check
-and claim its proposal (``explore.sampler.SurrogateSampler.design_lock``): no two workers get
+holding the gate leaves nothing to repair. Every sampler a campaign uses holds it, briefly, to check
+and claim its proposal (``explore.claims.claim``, given as ``design_lock`` to SurrogateSampler
+and ClaimingSampler): no two workers get
 one design.
 """
 
