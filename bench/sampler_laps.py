@@ -21,10 +21,10 @@ Each campaign is its own folder under
 ``bench/results/sampler_laps/<label>/<problem>-<sampler>-<seed>`` and is skipped when its
 budget is spent (resumed otherwise), so the benchmark can span sessions; ``--table`` prints
 what is done, with the wall time of each campaign. Size: 2 problems x 3 samplers x 5 seeds x
-30 solves = 900 solves; Hermite-Simpson at 30 m on Norisring (77 nodes), where a solve takes
-about 10 s on one core of a busy machine (cold; a warm start near the best 2-3 s), so one
-process per problem (``--problems setup4`` and ``--problems powertrain7`` side by side) is
-about 75 minutes of both cores.
+30 solves = 900 solves; Hermite-Simpson at 40 m on Norisring (58 nodes): a campaign of 30
+solves takes 4-5 minutes on one core of a busy machine, so one process per problem
+(``--problems setup4`` and ``--problems powertrain7`` side by side) is about 65-75 minutes of
+both cores (at 30 m it was about 8 minutes a campaign, twice the budget).
 """
 
 from __future__ import annotations
@@ -214,7 +214,7 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--solves", type=int, default=30)
     parser.add_argument("--circuit", default="norisring")
-    parser.add_argument("--spacing", type=float, default=30.0)
+    parser.add_argument("--spacing", type=float, default=40.0)
     parser.add_argument("--label", default="this")
     parser.add_argument("--table", action="store_true")
     args = parser.parse_args()

@@ -198,6 +198,7 @@ def _solve(args) -> int:
         arc_length_weights=_arc_length_weights(args.arc_length_weights),
         control_rate_weight=args.control_rate_weight,
         energy_per_lap_mj=args.energy_per_lap_mj,
+        size_check=not args.no_size_check,
     )
     print(f"built in {problem.build_time_s:.1f} s; solving ...", flush=True)
     if free:
@@ -497,6 +498,8 @@ def _parser() -> argparse.ArgumentParser:
     solve.add_argument("--plot", help="folder for the paper's figures (racing line, speed, "
                        "loads, tire forces)")
     solve.add_argument("--time-limit", type=float, default=1800.0, help="solver wall time [s]")
+    solve.add_argument("--no-size-check", action="store_true",
+                       help="build a mesh whose estimated memory is above what the machine has")
     solve.add_argument(
         "--threads", type=int, default=min(2, os.cpu_count() or 1),
         help="threads for the node kernels of this one solve (campaign workers use one each)",

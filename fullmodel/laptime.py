@@ -72,6 +72,7 @@ from fullmodel.ocp.problem import (
     check_budget,
 )
 from fullmodel.ocp.result import LapTimeResult, Results
+from fullmodel.ocp.sizing import check_fits
 from fullmodel.ocp.solver import SolverOptions, Solvers
 from fullmodel.ocp.transcription import transcription
 from fullmodel.track import Track, load_track
@@ -109,7 +110,9 @@ class LapTimeProblem:
     ``ModelOptions(pedal="single")``.
 
     The mesh: ``spacing`` [m] and ``scheme`` (one of :data:`SCHEMES`,
-    :mod:`fullmodel.ocp.transcription`).
+    :mod:`fullmodel.ocp.transcription`). A mesh whose estimated memory is above what the
+    machine has available is refused before anything is built
+    (:func:`fullmodel.ocp.sizing.check_fits`; ``size_check=False`` builds it anyway).
 
     The solver (:class:`~fullmodel.ocp.solver.SolverOptions`): ``hessian``, ``jacobian``
     ("finite-difference": the paper's method), ``tol``, ``max_iter``, ``max_wall_time`` [s],
@@ -163,6 +166,7 @@ class LapTimeProblem:
         arc_length_weights: dict | None = None,
         energy_per_lap_mj: float | None = None,
         losses: LossModel | None = None,
+        size_check: bool = True,
         **solver_options,
     ):
         if scheme not in SCHEMES:
@@ -176,6 +180,10 @@ class LapTimeProblem:
             raise ProblemError(f"spacing = {spacing!r} m: must be > 0")
         t0 = time.perf_counter()
         track = track if isinstance(track, Track) else load_track(track)
+        standing = not track.closed and float((start_state or {}).get("vx", 0.5)) < 5.0
+        mesh = track.mesh(spacing, grade_start=standing)
+        if size_check:  # before the model is built: a mesh too fine for the machine is refused
+            check_fits(len(mesh) - 1, track=track.name, length_m=track.length, spacing=spacing)
         limits = dict(fz_min=fz_min, slip_ratio_max=slip_ratio_max,
                       slip_angle_max=slip_angle_max, brake_torque_max=brake_torque_max)
         self.ocp = LapOcp(
@@ -186,8 +194,7 @@ class LapTimeProblem:
             losses=losses,
         )
         self.scheme, self.spacing = scheme, spacing
-        standing = not track.closed and float((start_state or {}).get("vx", 0.5)) < 5.0
-        self.s = track.mesh(spacing, grade_start=standing)
+        self.s = mesh
         self._check_width()
         self.transcription = transcription(scheme, self.ocp, self.s)
         self.solvers = Solvers(self.transcription, self.options)

@@ -149,6 +149,51 @@ def test_refine_bounds_and_names_are_checked(skidpad_problem):
         skidpad_problem.refine(free=["gear_ratio"])
 
 
+def test_a_mesh_too_fine_for_any_machine_is_refused_before_building(car):
+    # 1e-4 m on a 514 m track: 5 million intervals, about 4.5 TB by the linear estimate
+    with pytest.raises(ProblemError, match=r"5143897 intervals need about 45\d\d\.\d GB of memory"):
+        fm.LapTimeProblem(car, "chicane-short", spacing=1e-4)
+
+
+def test_the_spacing_a_refusal_advises_fits_the_memory_it_names():
+    from fullmodel.ocp.sizing import check_fits, estimate
+
+    length, have = 514.39, 2000.0  # MB
+    with pytest.raises(ProblemError, match="expected a spacing of at least") as err:
+        check_fits(int(length / 0.1), track="t", length_m=length, spacing=0.1, available=have)
+    advised = float(str(err.value).split("at least ")[1].split(" m")[0])
+    # the advice is the finest spacing that fits, rounded up to 2 digits: its mesh fits
+    assert estimate(int(length / advised)).memory_mb <= have
+    assert estimate(int(length / (0.9 * advised))).memory_mb > 0.95 * have  # and is not wasteful
+    assert check_fits(int(length / 1.0), track="t", length_m=length, spacing=1.0,
+                      available=have).memory_mb < have
+
+
+@pytest.mark.slow
+def test_the_memory_estimate_agrees_with_a_measured_build_and_solve(tmp_path):
+    """Peak resident memory of a fresh process that builds and solves chicane-short at 5 m
+    against :func:`fullmodel.ocp.sizing.estimate`: within 25% (the constants were measured on
+    one machine; allocator and BLAS differ between machines, and the estimate is a guard, not
+    a prediction to the MB)."""
+    import json
+    import subprocess
+    import sys
+
+    from fullmodel.ocp.sizing import estimate
+
+    code = (
+        "import json, resource, fullmodel as fm\n"
+        "p = fm.LapTimeProblem(fm.load_vehicle('yu2018-f3-electric'), 'chicane-short', "
+        "spacing=5.0)\n"
+        "p.solve({})\n"
+        "print(json.dumps([p.n_intervals, "
+        "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024]))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=tmp_path).stdout
+    n, peak_mb = json.loads(out.strip().splitlines()[-1])
+    assert estimate(n).memory_mb == pytest.approx(peak_mb, rel=0.25)
+
+
 def test_track_narrower_than_the_car_is_refused(car):
     x = np.linspace(0, 300, 61)
     w = np.full(len(x), 0.5)
