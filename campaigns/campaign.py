@@ -74,6 +74,18 @@ def _summary(study) -> dict:
             "used": budget_used(study, corrupt)}
 
 
+def _check_mesh(spec, workers: int) -> None:
+    """Refuse a mesh whose problem would not fit the machine ``workers`` times, before any
+    worker starts (each would fail every trial on it otherwise: the budget spent on errors)."""
+    from fullmodel.ocp.sizing import check_fits
+    from fullmodel.track import load_track
+
+    track = load_track(spec.track_ref)
+    check_fits(len(track.mesh(spec.spacing)) - 1, track=track.name, length_m=track.length,
+               spacing=spec.spacing, workers=workers,
+               override="[evaluator] spacing in the spec, or fewer workers")
+
+
 def run_campaign(spec_path, *, root=None, workers: int | None = None,
                  storage_url: str | None = None, budget: int | None = None,
                  hours: float | None = None, progress: bool = True, refine: bool = True,
@@ -83,8 +95,9 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
     root = Path(root) if root is not None else default_dir(spec)
     if budget is not None and budget < 1:
         raise CampaignError(f"--budget {budget}: expected a positive number of solves")
-    folder = CampaignFolder.create_or_open(spec, root, storage_url)
     k = workers or spec.workers
+    _check_mesh(spec, k)
+    folder = CampaignFolder.create_or_open(spec, root, storage_url)
     study = load_study(folder, storage_url)
     folder.set_budget(study, solves=budget, hours=hours if hours is not None else spec.hours)
     _verify(folder, study)

@@ -126,6 +126,10 @@ CASES = [
     ("cli", "`solve --spacing 0.0001` (a mesh no machine holds)", {},
      ["solve", "--track", "chicane-short", "--spacing", "0.0001"],
      "5143897 intervals need about"),
+    ("cli", "a campaign on a mesh no machine holds", {"s.toml": campaign_spec(
+        "fine", solves=2, design=TWO_VARIABLES, evaluator={"spacing": 1e-4}, sampler="random")},
+     ["campaign", "run", "{s.toml}", "--dir", "{out}"],
+     "intervals need about"),
     ("cli", "`--set` of an unknown design variable", {},
      ["solve", "--set", "gear_ration=8", "--track", "chicane-short"], "gear_ration"),
     ("cli", "`campaign worker` with neither DIR nor --study", {}, ["campaign", "worker"],

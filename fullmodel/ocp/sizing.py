@@ -62,12 +62,13 @@ def _human_s(s: float) -> str:
 
 
 def check_fits(intervals: int, *, track: str, length_m: float, spacing: float,
-               available: float | None = None) -> Size:
+               available: float | None = None, workers: int = 1,
+               override: str = "size_check=False or --no-size-check builds it anyway") -> Size:
     """The problem's :class:`Size`; :class:`ProblemError` (one line: the estimate, what the
-    machine has, the finest spacing that fits and the override) when its memory estimate is
-    above what the machine has available."""
+    machine has, the finest spacing that fits and ``override``, how to build it anyway) when
+    ``workers`` processes holding it need more memory than the machine has available."""
     size = estimate(intervals)
-    have = available_mb() if available is None else available
+    have = (available_mb() if available is None else available) / workers
     if size.memory_mb > have:
         fits = max(int((have - BASE_MB) / MB_PER_INTERVAL), 1)
         exact = length_m / fits  # the finest spacing that fits, rounded up to 2 digits
@@ -75,7 +76,8 @@ def check_fits(intervals: int, *, track: str, length_m: float, spacing: float,
         advised = math.ceil(exact / step * (1 - 1e-12)) * step
         raise ProblemError(
             f"spacing = {spacing:g} m on {track} ({length_m:.0f} m): {intervals} intervals need "
-            f"about {_human_mb(size.memory_mb)} of memory and {_human_s(size.solve_s)} per solve, "
-            f"this machine has {_human_mb(have)} available (expected a spacing of at least "
-            f"{advised:.2g} m; size_check=False or --no-size-check builds it anyway)")
+            f"about {_human_mb(size.memory_mb)} of memory and {_human_s(size.solve_s)} per solve"
+            f"{f' in each of {workers} workers' if workers > 1 else ''}, this machine has "
+            f"{_human_mb(have * workers)} available (expected a spacing of at least "
+            f"{advised:.2g} m; {override})")
     return size
