@@ -10,7 +10,9 @@ Bad input gives one line on stderr naming the file, key or value, and exit statu
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -164,6 +166,26 @@ def _track_show(args) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _interrupts_kept():
+    """Ctrl-C inside IPOPT: CasADi turns the KeyboardInterrupt into a solver status
+    (``NonIpopt_Exception_Thrown``) and returns an unfinished iterate as if it were a result;
+    this raises the interrupt again when the solver is back, so that nothing is reported."""
+    seen = []
+
+    def handler(signum, frame):
+        seen.append(signum)
+        signal.default_int_handler(signum, frame)
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if seen:
+        raise KeyboardInterrupt
+
+
 def _solve(args) -> int:
     import json
 
@@ -201,10 +223,8 @@ def _solve(args) -> int:
         size_check=not args.no_size_check,
     )
     print(f"built in {problem.build_time_s:.1f} s; solving ...", flush=True)
-    if free:
-        result = problem.refine(numeric, free=free)
-    else:
-        result = problem.solve(numeric)
+    with _interrupts_kept():
+        result = problem.refine(numeric, free=free) if free else problem.solve(numeric)
     print(
         f"lap time {result.lap_time_s:.3f} s   status {result.status}   "
         f"iterations {result.iterations}   solve {result.solve_time_s:.1f} s"
@@ -624,6 +644,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except BrokenPipeError:  # output piped into `head`: not an error
         return 0
+    except KeyboardInterrupt:  # Ctrl-C: one line, the shell's exit status for SIGINT
+        if args.debug:
+            raise
+        print("chicane: interrupted", file=sys.stderr)
+        return 130
     except OSError as exc:
         if args.debug:
             raise

@@ -238,3 +238,31 @@ def test_fastest_lap_files_on_the_command_line(tmp_path, capsys):
     assert main(["simulate", "step_steer", "--vehicle", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert "<chassis/aerodynamics/cd> is missing" in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("when", ["build", "solve"])
+def test_ctrl_c_ends_a_solve_with_one_line_and_exit_130(tmp_path, when):
+    """SIGINT while the problem is built, or while IPOPT runs (where CasADi would turn it
+    into a solver status and the unfinished iterate would be printed as a lap): one line, no
+    traceback, no lap reported, exit 130."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "campaigns.cli", "solve", "--track", "norisring",
+           "--spacing", "2"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT,
+                                                                        signal.SIG_DFL))
+    marker = "building the problem" if when == "build" else "solving ..."
+    for line in proc.stdout:  # wait until the step is under way
+        if marker in line:
+            break
+    if when == "solve":
+        time.sleep(1.5)  # inside IPOPT (a cold solve at 2 m takes 5 s or more)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "chicane: interrupted"
+    assert "lap time" not in out
