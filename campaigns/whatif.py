@@ -26,6 +26,11 @@ __all__ = ["whatif"]
 def whatif(root, **values) -> dict:
     from surrogates.lite import LiteModel
 
+    from .folder import IDENTITY
+
+    if not (Path(root) / IDENTITY).is_file():  # advise nothing a non-campaign cannot do
+        raise CampaignError(f"{str(root)!r} is not a campaign folder (no {IDENTITY}); give "
+                            "the folder `chicane campaign run` made")
     path = Path(root) / "surrogates" / "lap_time.lite.npz"
     if not path.is_file():
         raise CampaignError(f"{str(root)!r} has no trained surrogate ({path.name}); run the "

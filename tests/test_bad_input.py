@@ -119,7 +119,7 @@ CASES = [
      ["campaign", "run", "{s.toml}", "--dir", "{out}", "--budget", "0"],
      "--budget 0: expected a positive number of solves"),
     ("cli", "`whatif` on a folder that is no campaign", {},
-     ["whatif", "{tmp}", "--set", "gear_ratio=8"], "has no trained surrogate (lap_time.lite.npz)"),
+     ["whatif", "{tmp}", "--set", "gear_ratio=8"], "is not a campaign folder (no campaign.json)"),
     ("cli", "`--set gear_ratio` without a value", {},
      ["solve", "--set", "gear_ratio", "--track", "chicane-short"],
      "--set 'gear_ratio': expected name=value"),
