@@ -14,6 +14,7 @@ import contextlib
 import os
 import signal
 import sys
+import warnings
 from pathlib import Path
 
 from campaigns.paths import OUTPUT_ROOT
@@ -27,7 +28,9 @@ def _tire_show(args) -> int:
     from campaigns.figures import tire_curves_png
     from fullmodel.tire import MagicFormula
 
-    tire = MagicFormula.from_tir(args.file)
+    with warnings.catch_warnings():  # the summary says it (a `warning` line)
+        warnings.simplefilter("ignore", UserWarning)
+        tire = MagicFormula.from_tir(args.file)
     print(tire.summary())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -633,8 +636,14 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    return f"chicane: warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if not args.debug:  # a warning is one line too (its source line is no use to a user)
+        warnings.formatwarning = _one_line_warning
     try:
         return args.func(args)
     except (ChicaneError, SurrogateError) as exc:

@@ -200,6 +200,7 @@ def test_surrogate_errors_are_one_line_not_a_traceback(tmp_path, capsys):
     """A campaign folder from someone else with a pickle where the what-if model should be."""
     import pickle
 
+    (tmp_path / "campaign.json").write_text("{}")  # what marks a campaign folder
     (tmp_path / "surrogates").mkdir()
     (tmp_path / "surrogates" / "lap_time.lite.npz").write_bytes(pickle.dumps({"a": 1}))
     assert main(["whatif", str(tmp_path), "--set", "gear_ratio=8"]) == 2

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from conftest import SHARED_TIRES, shared_tire
 
@@ -152,3 +154,18 @@ def test_bad_operating_points_raise_input_errors(tmp_path, inputs, expected):
     tire = MagicFormula.from_tir(write(tmp_path, MINIMAL_52))
     with pytest.raises(TireInputError, match=expected):
         tire.evaluate(**inputs)
+
+
+def test_a_file_cut_inside_a_coefficient_section_is_flagged(tmp_path):
+    """The shipped slick cut after QDZ1 (9 of the 33 aligning coefficients left): flagged with
+    the section; the complete file and every complete public file are not (they hold 79-100%
+    of each section's keys)."""
+    slick = Path(__file__).resolve().parents[1] / "fullmodel/data/tires/chicane_f3_slick.tir"
+    text = slick.read_text()
+    cut = write(tmp_path, text[:text.index("QDZ2")], "cut.tir")
+    with pytest.warns(UserWarning, match=r"ends inside \[ALIGNING_COEFFICIENTS\] with 9 of its 33"):
+        tire = MagicFormula.from_tir(cut)
+    assert "a cut file?" in tire.summary()
+    assert parameters_from_tir(read_tir(slick)).cut_note() == ""
+    for path in SHARED_TIRES:  # empty when ../shared is absent
+        assert parameters_from_tir(read_tir(path)).cut_note() == "", path.name

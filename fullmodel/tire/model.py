@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import casadi as ca
@@ -257,8 +258,13 @@ class MagicFormula(TireModel):
 
     @classmethod
     def from_tir(cls, path: str | Path, **options) -> MagicFormula:
-        """Read a ``.tir`` file and build the model (options as for the constructor)."""
-        return cls(parameters_from_tir(read_tir(path)), **options)
+        """Read a ``.tir`` file and build the model (options as for the constructor); a file
+        that looks cut (:meth:`TireParameters.cut_note`) gives a :class:`UserWarning` naming
+        the section, which ``chicane tire show`` prints too."""
+        params = parameters_from_tir(read_tir(path))
+        if params.cut_note():
+            warnings.warn(params.cut_note(), UserWarning, stacklevel=2)
+        return cls(params, **options)
 
     @property
     def version(self) -> str:
@@ -300,4 +306,6 @@ class MagicFormula(TireModel):
             f"K_y / Fz       {float(r['Kya']) / p.fnomin:.2f} per rad",
             f"defaulted keys {len(p.defaulted)}",
         ]
+        if p.cut_note():
+            lines.append(f"warning        {p.cut_note()}")
         return "\n".join(lines)

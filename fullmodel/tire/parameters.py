@@ -78,6 +78,17 @@ LFZO LCX LMUX LEX LKX LHX LVX LGAX LCY LMUY LEY LKY LHY LVY LGAY LTR LRES LGAZ L
 LS LKYC LKZC LMX LVMX LMY LMP
 """.split()
 
+# The coefficient sections and the keys of the equations each holds. Every complete public
+# file of ../shared/tires and the shipped slick holds 79-100% of each; a file that ends inside
+# one holding fewer than half of them has most likely been cut there.
+_SECTION_KEYS = {
+    "LONGITUDINAL_COEFFICIENTS": [k for k in _COEFFICIENTS if k[0] in "PR" and
+                                  k.rstrip("0123456789").endswith("X") and k != "PPMX1"],
+    "LATERAL_COEFFICIENTS": [k for k in _COEFFICIENTS if k[0] in "PR" and
+                             k.rstrip("0123456789").endswith("Y")],
+    "ALIGNING_COEFFICIENTS": [k for k in _COEFFICIENTS if k.rstrip("0123456789").endswith("Z")],
+}
+
 # Global values with a documented default when a file omits them.
 _GLOBAL_DEFAULTS = {"VXLOW": 1.0}
 
@@ -112,6 +123,17 @@ class TireParameters:
     ranges: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     tyreside: str = ""
     vertical: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    cut_in: str = ""  # the coefficient section a file ends in with under half of its keys
+
+    def cut_note(self) -> str:
+        """One line when the file looks cut (it ends inside a coefficient section holding
+        under half of that section's keys), else ""."""
+        if not self.cut_in:
+            return ""
+        keys = _SECTION_KEYS[self.cut_in]
+        held = sum(k not in self.defaulted for k in keys)
+        return (f"{self.source}: the file ends inside [{self.cut_in}] with {held} of its "
+                f"{len(keys)} coefficients (the rest take neutral defaults): a cut file?")
 
     def __getitem__(self, key: str) -> float:
         return self.values[key]
@@ -218,6 +240,9 @@ def parameters_from_tir(tir: TirFile) -> TireParameters:
         raise TireFileError(f"{tir.where('LFZO')}: LFZO = {values['LFZO']:g} must be > 0")
     ranges = {k: tir.number(k) for k in _RANGE_KEYS if tir.has(k)}
     vertical = {k: tir.number(k) for k in _VERTICAL_KEYS if tir.has(k)}
+    last = next(reversed(tir.sections), "")
+    keys = _SECTION_KEYS.get(last, ())
+    cut = last if keys and 2 * sum(k in tir.sections[last] for k in keys) < len(keys) else ""
     return TireParameters(
         version=version,
         source=tir.path,
@@ -226,4 +251,5 @@ def parameters_from_tir(tir: TirFile) -> TireParameters:
         ranges=MappingProxyType(ranges),
         tyreside=(tir.string("TYRESIDE") or "").strip().upper(),
         vertical=MappingProxyType(vertical),
+        cut_in=cut,
     )
