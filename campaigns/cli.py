@@ -40,15 +40,26 @@ def _tire_show(args) -> int:
 
 
 def _vehicle_show(args) -> int:
+    import textwrap
+
     from fullmodel.vehicle import load_vehicle
+    from fullmodel.vehicle.presets import preset_values
 
     vehicle = load_vehicle(args.preset)
+    values = preset_values(args.preset) if Path(str(args.preset)).suffix != ".xml" else {}
     print(f"vehicle {vehicle.name}")
     counts: dict[str, int] = {}
+    width = max(len(k) for k in vehicle.sources)
     for key, info in sorted(vehicle.sources.items()):
         counts[info["source"]] = counts.get(info["source"], 0) + 1
+        value = values.get(key, "")
+        shown = (", ".join(f"{v:g}" for v in value) if isinstance(value, list)
+                 else f"{value:g}" if isinstance(value, float | int) else str(value))
+        print(f"  {key:{width}s}  {shown} {info.get('unit', '')}".rstrip()
+              + f"  [{info['source']}]")
         note = info.get("ref") or info.get("why") or ""
-        print(f"  {key:45s} {info['source']:8s} {note[:80]}")
+        for line in textwrap.wrap(note, 94):  # the whole reason, wrapped, never cut
+            print(f"      {line}")
     print("  sources: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     return 0
 

@@ -69,8 +69,23 @@ def test_demo_runs_on_defaults(tmp_path, capsys):
 
 
 def test_vehicle_show_and_design_list(capsys):
+    import re
+
+    from fullmodel.vehicle import load_vehicle
+
     assert main(["vehicle", "show"]) == 0
-    assert "geometry.cog_to_front_axle" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    # every parameter with the value the preset file gives it (Table I l_f = 1.595 m), and
+    # every reason whole (wrapped, never cut mid-word)
+    assert re.search(r"geometry\.cog_to_front_axle +1\.595 m +\[paper\]", out)
+    car = load_vehicle("yu2018-f3-electric")
+    rows = [line for line in out.splitlines() if line.startswith("  ") and
+            line.split()[0] in car.sources]
+    assert len(rows) == len(car.sources)
+    assert all(len(line.split()) >= 4 for line in rows), rows  # key, value, unit, [source]
+    flat = " ".join(out.split())
+    for info in car.sources.values():
+        assert " ".join((info.get("ref") or info.get("why")).split()) in flat
     assert main(["design", "list"]) == 0
     assert "spring_stiffness_rear" in capsys.readouterr().out
 

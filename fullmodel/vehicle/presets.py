@@ -30,7 +30,7 @@ from fullmodel.vehicle.parameters import (
     Vehicle,
 )
 
-__all__ = ["load_vehicle", "preset_names", "kinematics_from_gains", "DATA_DIR"]
+__all__ = ["load_vehicle", "preset_values", "preset_names", "kinematics_from_gains", "DATA_DIR"]
 
 DATA_DIR = Path(str(resources.files("fullmodel") / "data"))
 SOURCES = ("paper", "derived", "assumed")
@@ -185,6 +185,26 @@ def kinematics_from_gains(
         toe=KinematicTable(jounce=jounce, steer=(0.0,), values=toe),
         road_wheel_steer=KinematicTable(jounce=jounce, steer=steer, values=road),
     )
+
+
+def preset_values(name_or_path: str | Path = "yu2018-f3-electric") -> dict:
+    """Every value of a preset or vehicle TOML file as written, by the dotted key of
+    :attr:`Vehicle.sources` (``kinematics.front.camber_gain``: the gains, before they become
+    tables)."""
+    data = tomllib.loads(_resolve(name_or_path).read_text())
+    out: dict = {}
+
+    def walk(node: dict, prefix: str) -> None:
+        for key, leaf in node.items():
+            if isinstance(leaf, dict) and "value" in leaf:
+                out[f"{prefix}{key}"] = leaf["value"]
+            elif isinstance(leaf, dict):
+                walk(leaf, f"{prefix}{key}.")
+
+    walk(data, "")
+    renamed = {sec: name for sec, (_, name) in _SECTIONS.items()}  # [antiroll.front] -> field
+    return {(f"{renamed[k.rsplit('.', 1)[0]]}.{k.rsplit('.', 1)[1]}"
+             if k.rsplit(".", 1)[0] in renamed else k): v for k, v in out.items()}
 
 
 def load_vehicle(name_or_path: str | Path = "yu2018-f3-electric", **options) -> Vehicle:
