@@ -67,9 +67,18 @@ def _summary(study) -> dict:
     failed = [t for t in trials if t.state == TrialState.FAIL and not was_redone(t)]
     running = [t for t in trials if t.state == TrialState.RUNNING]
     times = [t.user_attrs.get("solve_time_s") for t in done if t.user_attrs.get("solve_time_s")]
-    best = min((t.value for t in feas), default=math.nan)
+    # the best lap, one definition everywhere (console, status, report, what-if): every
+    # feasible result, the final refinements included and marked
+    refined = [t for t in trials if t.state == TrialState.COMPLETE
+               and t.system_attrs.get("chicane:proposal") == "refine"
+               and str(t.number) not in corrupt]
+    top = min(feas + refined, key=lambda t: t.value, default=None)
+    best = top.value if top is not None else math.nan
     return {"done": len(done), "feasible": len(feas), "failed": len(failed),
             "running": len(running), "best": best,
+            "best_trial": top.number if top is not None else None,
+            "best_note": (f" (refinement of trial {top.user_attrs.get('refined_from')})"
+                          if top is not None and top in refined else ""),
             "median_solve_s": float(np.median(times)) if times else math.nan,
             "used": budget_used(study, corrupt)}
 
@@ -127,12 +136,18 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
                     bar.set_postfix_str("storage unreachable; workers retrying", refresh=True)
                     continue
                 bar.n = s["done"] + s["failed"]
+                if bar.n == 0:  # nothing back yet: say what is going on
+                    bar.set_postfix_str("workers building the problem (the first run on a "
+                                        "machine compiles the node kernels, about a minute)",
+                                        refresh=True)
+                    continue
                 left = ""
                 if solves and s["median_solve_s"] == s["median_solve_s"]:
                     rem = max(solves - s["used"], 0) + s["running"]
                     left = f"{rem * s['median_solve_s'] / k / 60:.1f} min"
-                bar.set_postfix(running=s["running"], failed=s["failed"],
-                                best=f"{s['best']:.3f} s", left=left or "?", refresh=False)
+                best = f"{s['best']:.3f} s" if s["best"] == s["best"] else "none feasible yet"
+                bar.set_postfix(running=s["running"], failed=s["failed"], best=best,
+                                left=left or "?", refresh=False)
                 bar.refresh()
     except KeyboardInterrupt:
         interrupted = True
@@ -159,9 +174,13 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
     s = retrying(lambda: _summary(study), what="reading the results", url=folder.storage_url,
                  budget_s=spec.outage_s)
     print(f"{spec.name}: {s['done']} solves ({s['feasible']} feasible, {s['failed']} failed) "
-          f"in {(time.time() - t0) / 60:.1f} min; best lap {s['best']:.3f} s", flush=True)
+          f"in {(time.time() - t0) / 60:.1f} min; best lap {s['best']:.3f} s{s['best_note']}",
+          flush=True)
     if not interrupted and refine:
         finish_campaign(folder, study)
+        after = _summary(study)
+        if after["best_note"] and after["best"] != s["best"]:
+            print(f"{spec.name}: best lap {after['best']:.3f} s{after['best_note']}", flush=True)
     if report and not interrupted:
         from .report import write_report
 
@@ -192,6 +211,22 @@ def finish_campaign(folder: CampaignFolder, study=None) -> None:
     train_surrogates(folder, study)
 
 
+def _optimal_in_box(trial, free, bounds, rel: float = 1e-9) -> bool:
+    """True when every free variable of ``trial`` sits on a bound (within ``rel`` of its
+    range) that its lap-time gradient pushes against: the first-order optimality conditions
+    of the box hold, and a refinement from there could only return the same design."""
+    grad = trial.user_attrs.get("gradient") or {}
+    if not free or any(n not in grad or n not in trial.params for n in free):
+        return False
+    for n in free:
+        lo, hi = bounds[n]
+        x, g = float(trial.params[n]), float(grad[n])
+        at_lo, at_hi = x <= lo + rel * (hi - lo), x >= hi - rel * (hi - lo)
+        if not ((at_lo and g > 0) or (at_hi and g < 0)):  # lap falls into the box: refine
+            return False
+    return True
+
+
 def refine_top(folder: CampaignFolder, study, top: int) -> list:
     """Re-solve the ``top`` best feasible designs with the numeric design variables free."""
     from .evaluator import LapTimeEvaluator
@@ -220,6 +255,10 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
     dists = distributions_of(spec)
     out = []
     for src in todo:
+        if _optimal_in_box(src, free, bounds):
+            print(f"trial {src.number} (lap {src.value:.3f} s) sits on the bounds its gradient "
+                  "pushes against: already optimal in the box, not refined", flush=True)
+            continue
         structural, design, budget = ev.split(src.params)
         problem = ev.problem_for(structural)
         warm = None
@@ -246,6 +285,11 @@ def refine_top(folder: CampaignFolder, study, top: int) -> list:
         for n in free:
             lo, hi = bounds[n]
             params[n] = float(min(max(result.design[n], lo), hi))
+        if all(abs(params[n] - src.params[n]) <= 1e-9 * (bounds[n][1] - bounds[n][0])
+               for n in free):  # the same design: a second trial of it would repeat trial N
+            print(f"  refinement of trial {src.number}: the design did not move; not recorded "
+                  "again", flush=True)
+            continue
         study.add_trial(optuna.trial.create_trial(
             params=params, distributions={k: dists[k] for k in params}, value=result.lap_time_s,
             user_attrs={"refine": True, "refined_from": src.number,
@@ -332,6 +376,14 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     if len(feas) < 5:
         print(f"surrogates: {len(feas)} feasible solves, too few to train (need 5)")
         return None
+    digest = _training_digest(data)
+    stored = _trained_on(folder.root / "surrogates", digest)
+    if stored is not None:  # a re-run with nothing new: the models it would fit are there
+        print(f"surrogates: up to date ({len(feas)} feasible solves, none new since trained)",
+              flush=True)
+        return stored
+    print(f"surrogates: training on {len(feas)} feasible solves (cross-validating "
+          f"{len(SURROGATE_CANDIDATES)} kinds of model) ...", flush=True)
     outlier = np.zeros(len(data), dtype=bool)
     outlier[np.flatnonzero(data["feasible"].to_numpy())] = lap_outliers(feas[TARGET].to_numpy())
     regression = data[~outlier]
@@ -365,6 +417,7 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
                                                           "coverage90")}
                                     for k, v in scores.items()}
     validation["outlier_trials"] = outlier_trials
+    validation["data_digest"] = digest
     if n_usable > n_reg:
         validation["sampled_from"] = n_usable  # the feasible solves the subset was drawn from
     out = folder.root / "surrogates"
@@ -392,6 +445,33 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     return validation
 
 
+def _training_digest(data) -> str:
+    """What the surrogates were fitted on: the training rows, the candidate kinds and the
+    package version (a new chicane trains again)."""
+    import hashlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ver = version("chicane")
+    except PackageNotFoundError:
+        ver = "source"
+    text = data.to_csv(index=False) + repr(SURROGATE_CANDIDATES) + ver
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _trained_on(out: Path, digest: str) -> dict | None:
+    """The stored validation when the surrogates in ``out`` were fitted on ``digest``'s
+    data and every file is there, else None."""
+    names = ("lap_time.npz", "feasibility.npz", "lap_time.lite.npz", "cv.json")
+    if not all((out / n).is_file() for n in names):
+        return None
+    try:
+        stored = json.loads((out / "cv.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return stored if stored.get("data_digest") == digest else None
+
+
 def campaign_status(root, storage_url: str | None = None) -> str:
     folder = CampaignFolder.open(root)
     study = load_study(folder, storage_url)
@@ -404,7 +484,8 @@ def campaign_status(root, storage_url: str | None = None) -> str:
              f"{spec.spacing:g} m, sampler {spec.sampler}",
              f"  solves {s['done'] + s['failed']}/{solves or '-'}: {s['feasible']} feasible, "
              f"{s['done'] - s['feasible']} infeasible, {s['failed']} failed, {s['running']} "
-             f"running; best lap {s['best']:.3f} s; median solve {s['median_solve_s']:.1f} s"]
+             f"running; best lap {s['best']:.3f} s{s['best_note']}; median solve "
+             f"{s['median_solve_s']:.1f} s"]
     names = [d.name for d in spec.design] + list(spec.grid)
     cols = ["trial", "outcome", "proposal", TARGET] + names + [
         c for c in ("status", "iterations", "solve_time_s") if c in frame.columns]

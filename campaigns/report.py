@@ -177,8 +177,12 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     rows.append(("lap time", "t_f", "s", preset_lap if preset_lap is not None else np.nan,
                  float(best_row[TARGET]),
                  float(best_row[TARGET]) - preset_lap if preset_lap is not None else ""))
+    src = best_row.get("refined_from")
+    refined = (f", the final refinement of trial {int(src)}"
+               if best_row["proposal"] == "refine" and pd.notna(src) else "")
     parts += ["<h2>Best design against the preset</h2>",
-              f"<p>Best: trial {int(best_row['trial'])} ({best_row['proposal']}).</p>",
+              f"<p>Best lap {float(best_row[TARGET]):.3f} s: trial {int(best_row['trial'])} "
+              f"({best_row['proposal']}{refined}).</p>",
               _table(pd.DataFrame(rows, columns=["name", "symbol", "unit", "preset", "best",
                                                  "change"]))]
 
@@ -191,6 +195,12 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
             ["solved", "infeasible", "failed"])].sort_values("trial")
         best_so_far = fr[TARGET].where(fr["feasible"]).cummin().to_numpy()
         ax.plot(np.arange(1, len(best_so_far) + 1), best_so_far, marker=".", label=label)
+    fin = frame[(frame["proposal"] == "refine") & frame["feasible"]]
+    if len(fin):  # the final refinement: the best lap the campaign reports, after the solves
+        n_sampled = int(((frame["proposal"] != "refine") & frame["outcome"].isin(
+            ["solved", "infeasible", "failed"])).sum())
+        ax.plot([n_sampled], [float(fin[TARGET].min())], marker="*", markersize=12,
+                linestyle="none", label="final refinement (design free)")
     ax.set(xlabel="solves", ylabel="best feasible lap time [s]", title="convergence")
     ax.legend()
     fig.savefig(out / "convergence.png", dpi=100)

@@ -145,6 +145,21 @@ def synthetic(tmp_path_factory):
     return folder, study, validation
 
 
+def test_surrogates_are_not_trained_again_on_the_same_data(synthetic, capsys):
+    folder, study, validation = synthetic
+    capsys.readouterr()
+    again = train_surrogates(folder, study)
+    assert "up to date (40 feasible solves" in capsys.readouterr().out
+    assert again == validation  # the stored validation, the models untouched
+    # the digest is the data's: one result more changes it (not trained here: a fixture)
+    from campaigns.campaign import _training_digest
+    from campaigns.table import training_frame, trials_frame
+
+    data = training_frame(trials_frame(study, folder.spec), folder.spec)
+    assert _training_digest(data) == validation["data_digest"]
+    assert _training_digest(data.iloc[1:]) != validation["data_digest"]
+
+
 def test_surrogate_and_whatif_on_a_known_function(synthetic):
     folder, study, validation = synthetic
     assert validation["r2"] > 0.95  # smooth 3-D quadratic, 40 points with gradients
@@ -452,3 +467,63 @@ def test_a_popped_queued_design_whose_ask_was_lost_is_queued_again_as_it_was():
     again = study.ask({"a": FloatDistribution(0.0, 1.0)})
     assert again.params == {"a": 0.75}
     assert again.user_attrs == {"retry_of": 7, "redo": 1, "crashes": 1}
+
+
+def test_a_best_design_already_optimal_in_the_box_is_not_refined():
+    """First-order optimality on the box: every free variable on a bound that its gradient
+    pushes against. A refinement from there can only return the same design, which would be
+    a second trial of it (seen as trials 8 and 19 identical after a resume)."""
+    from campaigns.campaign import _optimal_in_box
+
+    bounds = {"a": (0.0, 1.0), "b": (2.0, 6.0)}
+
+    def trial(params, grad):
+        return optuna.trial.create_trial(
+            params=params, distributions={k: optuna.distributions.FloatDistribution(*bounds[k])
+                                          for k in params},
+            value=1.0, user_attrs={"gradient": grad})
+
+    free = ["a", "b"]
+    assert _optimal_in_box(trial({"a": 0.0, "b": 6.0}, {"a": 0.3, "b": -2.0}), free, bounds)
+    # one variable inside the box, or a gradient pointing into it: the refinement can gain
+    assert not _optimal_in_box(trial({"a": 0.0, "b": 5.0}, {"a": 0.3, "b": -2.0}), free, bounds)
+    assert not _optimal_in_box(trial({"a": 0.0, "b": 6.0}, {"a": -0.3, "b": -2.0}), free, bounds)
+    assert not _optimal_in_box(trial({"a": 0.0, "b": 6.0}, {}), free, bounds)  # no gradient
+
+
+def test_one_best_lap_everywhere_the_refinement_included_and_marked(tmp_path):
+    """A refinement faster than every sampled design: the status header, what-if and the
+    report all give its lap (the console summary uses the status's numbers), marked as a
+    refinement; before, the status skipped it and the report did not."""
+    from campaigns.campaign import campaign_status
+    from campaigns.report import write_report
+
+    spec = load_spec(write(tmp_path, spec_text(name="one", solves=12) +
+                           "\n[surrogate]\nhidden = 16\n"))
+    folder = CampaignFolder.create_or_open(spec, tmp_path / "one")
+    study = optuna.load_study(study_name="one", storage=folder.storage())
+    dists = distributions_of(spec)
+    rng = np.random.default_rng(1)
+    for _ in range(12):
+        p = {"base_speed_rpm": rng.uniform(3000, 12000), "cpsr": rng.uniform(1.5, 6.0),
+             "gear_ratio": rng.uniform(4.0, 12.0)}
+        v, g = _analytic(p)
+        study.add_trial(optuna.trial.create_trial(
+            params=p, distributions={k: dists[k] for k in p}, value=v,
+            user_attrs={"gradient": g, "status": "Solve_Succeeded"},
+            system_attrs={"constraints:violation": 0.0, "chicane:proposal": "random"}))
+    best = min(study.trials, key=lambda t: t.value)
+    p = {"base_speed_rpm": 8400.0, "cpsr": 1.5, "gear_ratio": 7.2}  # the analytic optimum
+    v, g = _analytic(p)
+    assert v < best.value
+    study.add_trial(optuna.trial.create_trial(
+        params=p, distributions={k: dists[k] for k in p}, value=v,
+        user_attrs={"gradient": g, "status": "Solve_Succeeded", "refine": True,
+                    "refined_from": best.number},
+        system_attrs={"constraints:violation": 0.0, "chicane:proposal": "refine"}))
+    train_surrogates(folder, study)
+    header = campaign_status(folder.root).splitlines()[2]
+    assert f"best lap {v:.3f} s (refinement of trial {best.number})" in header
+    assert whatif(folder.root)["best_lap_time_s"] == pytest.approx(v, abs=1e-12)
+    page = write_report(folder.root, solve_preset=False).read_text()
+    assert f"{v:.3f}" in page
