@@ -414,7 +414,8 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     validation = dict(scores.get(chosen, {}))
     if validation:
         validation["candidates"] = {k: {m: v[m] for m in ("r2", "rmse", "kendall_tau",
-                                                          "coverage90")}
+                                                          "coverage90", "rmse_best_quarter")
+                                        if m in v}
                                     for k, v in scores.items()}
     validation["outlier_trials"] = outlier_trials
     validation["data_digest"] = digest

@@ -74,6 +74,19 @@ def _feasible_trials(study):
             and t.system_attrs.get("chicane:proposal") != "refine"]
 
 
+def _bound_flag(value, bounds, rel: float = 0.005) -> str:
+    """'at the lower bound' / 'at the upper bound' when ``value`` lies within ``rel`` of the
+    range from it (cpsr 5.994 of [2, 6] is at it), else ''."""
+    if bounds is None or not isinstance(value, float | int):
+        return ""
+    lo, hi = bounds
+    if value <= lo + rel * (hi - lo):
+        return "at the lower bound"
+    if value >= hi - rel * (hi - lo):
+        return "at the upper bound"
+    return ""
+
+
 def importances(folder: CampaignFolder, study, model, best: dict) -> dict:
     """fANOVA, Sobol (S1, ST with confidence) and local gradient sensitivities."""
     import optuna
@@ -168,15 +181,17 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
     if spec.energy_axis is not None:  # the preset on the most energy the campaign allows
         preset_vals[ENERGY_AXIS] = spec.energy_axis.high
     rows = []
+    box = {d.name: (d.low, d.high) for d in spec.numeric}
     for n in names:
         symbol, unit = _symbol_unit(n)
         pv, bv = preset_vals.get(n), best_row[n]
         change = (bv - pv) if isinstance(bv, float) and isinstance(pv, float) else ""
-        rows.append((n, symbol, unit, pv, bv, change))
+        rows.append((n, symbol, unit, pv, bv, change, _bound_flag(bv, box.get(n))))
     preset_lap = _preset_lap(folder, preset_vals) if solve_preset else None
     rows.append(("lap time", "t_f", "s", preset_lap if preset_lap is not None else np.nan,
                  float(best_row[TARGET]),
-                 float(best_row[TARGET]) - preset_lap if preset_lap is not None else ""))
+                 float(best_row[TARGET]) - preset_lap if preset_lap is not None else "", ""))
+    at_bound = [r[0] for r in rows if r[-1]]
     src = best_row.get("refined_from")
     refined = (f", the final refinement of trial {int(src)}"
                if best_row["proposal"] == "refine" and pd.notna(src) else "")
@@ -184,7 +199,11 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
               f"<p>Best lap {float(best_row[TARGET]):.3f} s: trial {int(best_row['trial'])} "
               f"({best_row['proposal']}{refined}).</p>",
               _table(pd.DataFrame(rows, columns=["name", "symbol", "unit", "preset", "best",
-                                                 "change"]))]
+                                                 "change", "in the box"]))]
+    if at_bound:
+        parts.append(f"<p class=\"warn\">At a bound of the design box: {', '.join(at_bound)}. "
+                     "The optimum may lie outside it; widen the box there if the car allows."
+                     "</p>")
 
     # -- convergence
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
@@ -257,12 +276,21 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
                      f"R<sup>2</sup> {cv['r2']:.4f}, RMSE {cv['rmse']:.4g} s, Kendall tau "
                      f"{cv['kendall_tau']:.3f}, 90% interval coverage "
                      f"{100 * cv['coverage90']:.0f}%.</p>")
+        if cv.get("spread_best_quarter") == cv.get("spread_best_quarter") and \
+                "rmse_best_quarter" in cv:
+            near, spread = cv["rmse_best_quarter"], cv["spread_best_quarter"]
+            verdict = ("it can rank them" if near < 0.5 * spread else
+                       "it cannot rank them: solve the candidates rather than trust its order")
+            parts.append(f"<p>Near the optimum, where a design choice is made: among the best "
+                         f"quarter of the solves (laps within {spread:.4g} s of each other) its "
+                         f"out-of-fold RMSE is {near:.4g} s; {verdict}.</p>")
         cand = cv.get("candidates", {})
         if cand:
             parts.append(_table(pd.DataFrame(
-                [(k, v["r2"], v["rmse"], v["kendall_tau"], v["coverage90"])
-                 for k, v in cand.items()],
-                columns=["model", "R2", "RMSE [s]", "Kendall tau", "90% coverage"])))
+                [(k, v["r2"], v["rmse"], v["kendall_tau"], v["coverage90"],
+                  v.get("rmse_best_quarter", np.nan)) for k, v in cand.items()],
+                columns=["model", "R2", "RMSE [s]", "Kendall tau", "90% coverage",
+                         "RMSE, best quarter [s]"])))
     else:
         parts.append("<p>Fewer than 10 feasible solves: not cross-validated.</p>")
     if cv.get("outlier_trials"):

@@ -1,4 +1,7 @@
-"""Cross-validated accuracy of any surrogate: R2, RMSE, Kendall tau, 90% interval coverage."""
+"""Cross-validated accuracy of any surrogate: R2, RMSE, Kendall tau, 90% interval coverage,
+and the error where a design search needs it: among the best quarter of the rows, against the
+spread of their values (a model whose RMSE there exceeds that spread cannot rank the good
+designs, whatever its R2 over the whole box)."""
 
 from __future__ import annotations
 
@@ -23,6 +26,8 @@ class CVReport:
     rmse: float
     kendall_tau: float
     coverage90: float
+    rmse_best_quarter: float = float("nan")
+    spread_best_quarter: float = float("nan")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -34,13 +39,18 @@ class CVReport:
 
 
 def metrics(y, mean, std) -> dict:
-    """R2, RMSE, Kendall tau and the share of ``y`` inside ``mean +- 1.645 std``."""
+    """R2, RMSE, Kendall tau, the share of ``y`` inside ``mean +- 1.645 std`` and, with 8
+    rows or more, the RMSE over the best quarter of the rows (smallest ``y``) and the range of
+    their ``y``."""
     y, mean, std = (np.asarray(a, dtype=float) for a in (y, mean, std))
     ss = float(((y - y.mean()) ** 2).sum())
     r2 = 1.0 - float(((y - mean) ** 2).sum()) / ss if ss > 0 else float("nan")
     tau = float(kendalltau(y, mean).statistic) if len(y) > 1 else float("nan")
+    best = y <= np.quantile(y, 0.25) if len(y) >= 8 else np.zeros(len(y), dtype=bool)
+    near = {"rmse_best_quarter": float(np.sqrt(np.mean((y[best] - mean[best]) ** 2))),
+            "spread_best_quarter": float(np.ptp(y[best]))} if best.sum() >= 2 else {}
     return {"r2": r2, "rmse": float(np.sqrt(np.mean((y - mean) ** 2))), "kendall_tau": tau,
-            "coverage90": float(np.mean(np.abs(y - mean) <= Z90 * std))}
+            "coverage90": float(np.mean(np.abs(y - mean) <= Z90 * std)), **near}
 
 
 def cross_validate(model, table, *, folds: int = 5, seed: int = 0) -> CVReport:

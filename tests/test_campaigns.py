@@ -526,4 +526,9 @@ def test_one_best_lap_everywhere_the_refinement_included_and_marked(tmp_path):
     assert f"best lap {v:.3f} s (refinement of trial {best.number})" in header
     assert whatif(folder.root)["best_lap_time_s"] == pytest.approx(v, abs=1e-12)
     page = write_report(folder.root, solve_preset=False).read_text()
-    assert f"{v:.3f}" in page
+    assert f"Best lap {v:.3f} s: trial 12 (refine, the final refinement of trial {best.number})" \
+        in page
+    # the best design has cpsr on its lower bound (1.5): flagged; the accuracy near the optimum
+    # is stated beside R2 (13 rows: the best quarter is 4 of them)
+    assert "At a bound of the design box: cpsr." in page
+    assert "Near the optimum, where a design choice is made" in page
