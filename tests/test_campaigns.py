@@ -243,7 +243,11 @@ def test_report_and_export(synthetic):
     st = {k: v["ST"] for k, v in imp["sobol"].items()}
     # Analytic total indices ordering: gear_ratio >> base_speed_rpm >> cpsr.
     assert st["gear_ratio"] > st["base_speed_rpm"] > st["cpsr"]
-    assert max(imp["fanova"], key=imp["fanova"].get) == "gear_ratio"
+    assert max(imp["fanova"], key=lambda n: imp["fanova"][n]["importance"]) == "gear_ratio"
+    # the two methods on the same rows of a function whose order is known: they agree, and
+    # the report says so (one story, not two tables that contradict each other unremarked)
+    assert "agree on the order of the variables that matter: gear_ratio, base_speed_rpm" in text
+    assert all(v["lo90"] <= v["hi90"] for v in imp["fanova"].values())
     csv = export_campaign(folder.root)
     import pandas as pd
 
