@@ -384,7 +384,7 @@ class Soak:
                    "print(write_report(sys.argv[1], storage_url=sys.argv[2] or None, "
                    "solve_preset=False))", str(self.root), self.url], self.args.report_timeout_s)
         page = Path(rep.stdout.strip().splitlines()[-1]) if rep.returncode == 0 else None
-        m = re.search(r"Best: trial (\d+)", page.read_text()) if page else None
+        m = re.search(r"Best lap [0-9.]+ s: trial (\d+)", page.read_text()) if page else None
         report_best = int(m.group(1)) if m else None
         if fresh_best.returncode != 0 or report_best is None or \
                 int(fresh_best.stdout.strip()) != report_best:

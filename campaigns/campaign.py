@@ -17,7 +17,7 @@ from optuna.trial import TrialState
 from surrogates.base import one_torch_thread
 
 from .errors import CampaignError
-from .folder import CampaignFolder, corrupt_trials, was_redone
+from .folder import CampaignFolder, corrupt_trials, load_study, was_redone
 from .paths import OUTPUT_ROOT
 from .spec import CampaignSpec, load_spec
 from .storage import is_transient, retrying
@@ -45,16 +45,6 @@ def default_dir(spec: CampaignSpec) -> Path:
     if inside_package(spec.path):
         return Path.cwd() / OUTPUT_ROOT / spec.name
     return Path(spec.path).parent / spec.name
-
-
-def load_study(folder: CampaignFolder, storage_url: str | None = None):
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = folder.storage(storage_url)
-    try:
-        return optuna.load_study(study_name=folder.spec.name, storage=storage)
-    except KeyError:
-        raise CampaignError(f"storage of {str(folder.root)!r} has no study named "
-                            f"{folder.spec.name!r}") from None
 
 
 def _summary(study) -> dict:

@@ -398,8 +398,13 @@ def _campaign_export(args) -> int:
 
 
 def _campaign_report(args) -> int:
+    from campaigns.campaign import train_surrogates
+    from campaigns.folder import CampaignFolder, load_study
     from campaigns.report import write_report
 
+    folder = CampaignFolder.open(args.dir)
+    study = load_study(folder, args.storage)
+    train_surrogates(folder, study)  # a no-op when they are up to date (the data's digest)
     print(f"report: {write_report(args.dir, baseline=args.baseline, storage_url=args.storage)}")
     return 0
 

@@ -23,7 +23,6 @@ Opening a folder never changes it unless the campaign in it is the one asked for
 
 from __future__ import annotations
 
-import errno
 import io
 import json
 import os
@@ -35,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .artifacts import DatabaseArtifacts, FolderArtifacts, sha256_bytes
-from .errors import CampaignError
+from .errors import CampaignError, write_error
 from .spec import CampaignSpec, load_spec
 from .storage import engine_of, is_rdb, open_storage, redact
 
@@ -63,14 +62,6 @@ def was_redone(trial) -> bool:
 
 class CorruptArtifact(CampaignError):  # noqa: N818 - reads as the condition it names
     """A stored solve does not match its checksum (changed, truncated or missing)."""
-
-
-def _write_error(path, exc: OSError) -> CampaignError:
-    why = {errno.ENOSPC: "the disk is full", errno.EROFS: "the file system is read-only",
-           errno.EACCES: "permission denied", errno.EDQUOT: "the disk quota is exceeded"}.get(
-        exc.errno, exc.strerror or str(exc))
-    return CampaignError(f"cannot write {str(path)!r}: {why} (errno {exc.errno}); nothing "
-                         "stored before was changed")
 
 
 class CampaignFolder:
@@ -116,7 +107,7 @@ class CampaignFolder:
         try:
             root.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise _write_error(root, exc) from None
+            raise write_error(root, exc) from None
         try:
             storage = open_storage(url, root, create=True)
             import optuna
@@ -155,7 +146,7 @@ class CampaignFolder:
                     shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(
                         missing_ok=True)
             if isinstance(exc, OSError):
-                raise _write_error(root, exc) from None
+                raise write_error(root, exc) from None
             raise
         folder = cls(root, identity)
         folder._storage = storage
@@ -201,7 +192,7 @@ class CampaignFolder:
                         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "joined": True}
             (root / IDENTITY).write_text(json.dumps(identity, indent=2))
         except OSError as exc:
-            raise _write_error(root, exc) from None
+            raise write_error(root, exc) from None
         folder = cls(root, identity)
         if folder.spec.fingerprint() != attrs[FP_ATTR]:
             raise CampaignError(f"the spec of campaign {study_name!r} gives another fingerprint "
@@ -264,7 +255,7 @@ class CampaignFolder:
                 probe.write_bytes(b"x")
                 probe.unlink()
             except OSError as exc:
-                raise _write_error(self.root / sub, exc) from None
+                raise write_error(self.root / sub, exc) from None
 
     # -- campaign settings shared through the study ---------------------------------------------
     def set_budget(self, study, *, solves: int | None = None, hours: float | None = None
@@ -281,7 +272,7 @@ class CampaignFolder:
             tmp.replace(self.root / IDENTITY)
         except OSError as exc:
             tmp.unlink(missing_ok=True)
-            raise _write_error(self.root / IDENTITY, exc) from None
+            raise write_error(self.root / IDENTITY, exc) from None
 
     def solves_budget(self, attrs: dict) -> int | None:
         return attrs.get(SOLVES_ATTR, self.identity.get("solves", self.spec.solves))
@@ -318,7 +309,7 @@ class CampaignFolder:
         try:
             local.put_many(items)  # the local copy (the store itself, or the store's cache)
         except OSError as exc:
-            raise _write_error(stem.parent / names[0], exc) from None
+            raise write_error(stem.parent / names[0], exc) from None
         if self.store.kind == "database":
             if self.defer_uploads:  # the caller uploads them (take_uploads) before reporting
                 self._uploads.append((stem.name, items))
@@ -409,3 +400,16 @@ class CampaignFolder:
             raise CorruptArtifact(f"solve artifact {str(stem)!r} cannot be read: "
                                   f"{type(exc).__name__}: {exc}") from None
         return result
+
+
+def load_study(folder: CampaignFolder, storage_url: str | None = None):
+    """The Optuna study of a campaign folder (its storage, or ``storage_url``)."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = folder.storage(storage_url)
+    try:
+        return optuna.load_study(study_name=folder.spec.name, storage=storage)
+    except KeyError:
+        raise CampaignError(f"storage of {str(folder.root)!r} has no study named "
+                            f"{folder.spec.name!r}") from None

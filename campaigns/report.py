@@ -24,8 +24,7 @@ import pandas as pd
 
 from surrogates.base import one_torch_thread
 
-from .campaign import load_study, train_surrogates
-from .folder import CampaignFolder
+from .folder import CampaignFolder, load_study
 from .table import TARGET, surrogate_box, trials_frame
 
 __all__ = ["write_report", "importances"]
@@ -308,9 +307,7 @@ def write_report(root, *, baseline=None, storage_url: str | None = None,
 
     # -- surrogate
     cv_path = folder.root / "surrogates" / "cv.json"
-    model_path = folder.root / "surrogates" / "lap_time.npz"
-    if not model_path.exists():
-        train_surrogates(folder, study)
+    model_path = folder.root / "surrogates" / "lap_time.npz"  # trained by the campaign
     model = S.load(model_path, box=surrogate_box(spec)) if model_path.exists() else None
     cv = json.loads(cv_path.read_text()) if cv_path.exists() else {}
     parts.append("<h2>Surrogate accuracy</h2>")

@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 from urllib.parse import urlsplit, urlunsplit
 
-from .errors import CampaignError
+from .errors import CampaignError, write_error
 
 __all__ = ["open_storage", "retrying", "set_trial_attrs", "StorageUnavailable", "is_transient",
            "is_postgres", "is_rdb", "sqlalchemy_url", "redact", "engine_of", "OUTAGE_BUDGET_S"]
@@ -184,7 +184,6 @@ def _journal_backend(path: str):
 
     from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 
-    from .folder import _write_error
 
     class SafeJournalFileBackend(JournalFileBackend):
         def __init__(self, file_path: str) -> None:
@@ -240,7 +239,7 @@ def _journal_backend(path: str):
                     finally:
                         os.close(fd)
             except OSError as exc:
-                raise _write_error(self._path, exc) from None
+                raise write_error(self._path, exc) from None
 
     return SafeJournalFileBackend(path)
 
