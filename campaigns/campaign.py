@@ -85,6 +85,30 @@ def _check_mesh(spec, workers: int) -> None:
                override="[evaluator] spacing in the spec, or fewer workers")
 
 
+def _show_progress(bar, study, solves: int | None, workers: int) -> None:
+    """One refresh of the progress bar from the study (an outage is shown, not raised)."""
+    try:
+        s = _summary(study)
+    except Exception as exc:  # noqa: BLE001 - an outage: the workers ride it out
+        if not is_transient(exc):
+            raise
+        bar.set_postfix_str("storage unreachable; workers retrying", refresh=True)
+        return
+    bar.n = s["done"] + s["failed"]
+    if bar.n == 0:  # nothing back yet: say what is going on
+        bar.set_postfix_str("workers building the problem (the first run on a machine "
+                            "compiles the node kernels, about a minute)", refresh=True)
+        return
+    left = ""
+    if solves and s["median_solve_s"] == s["median_solve_s"]:
+        rem = max(solves - s["used"], 0) + s["running"]
+        left = f"{rem * s['median_solve_s'] / workers / 60:.1f} min"
+    best = f"{s['best']:.3f} s" if s["best"] == s["best"] else "none feasible yet"
+    bar.set_postfix(running=s["running"], failed=s["failed"], best=best, left=left or "?",
+                    refresh=False)
+    bar.refresh()
+
+
 def run_campaign(spec_path, *, root=None, workers: int | None = None,
                  storage_url: str | None = None, budget: int | None = None,
                  hours: float | None = None, progress: bool = True, refine: bool = True,
@@ -118,27 +142,7 @@ def run_campaign(spec_path, *, root=None, workers: int | None = None,
         while any(p.poll() is None for p in procs):
             time.sleep(2.0)
             if bar is not None:
-                try:
-                    s = _summary(study)
-                except Exception as exc:  # noqa: BLE001 - an outage: the workers ride it out
-                    if not is_transient(exc):
-                        raise
-                    bar.set_postfix_str("storage unreachable; workers retrying", refresh=True)
-                    continue
-                bar.n = s["done"] + s["failed"]
-                if bar.n == 0:  # nothing back yet: say what is going on
-                    bar.set_postfix_str("workers building the problem (the first run on a "
-                                        "machine compiles the node kernels, about a minute)",
-                                        refresh=True)
-                    continue
-                left = ""
-                if solves and s["median_solve_s"] == s["median_solve_s"]:
-                    rem = max(solves - s["used"], 0) + s["running"]
-                    left = f"{rem * s['median_solve_s'] / k / 60:.1f} min"
-                best = f"{s['best']:.3f} s" if s["best"] == s["best"] else "none feasible yet"
-                bar.set_postfix(running=s["running"], failed=s["failed"], best=best,
-                                left=left or "?", refresh=False)
-                bar.refresh()
+                _show_progress(bar, study, solves, k)
     except KeyboardInterrupt:
         interrupted = True
         print("\nstopping: the running solves finish first (Ctrl-C again to kill)", flush=True)
@@ -367,13 +371,9 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
         print(f"surrogates: {len(feas)} feasible solves, too few to train (need 5)")
         return None
     digest = _training_digest(data)
-    stored = _trained_on(folder.root / "surrogates", digest)
-    if stored is not None:  # a re-run with nothing new: the models it would fit are there
-        print(f"surrogates: up to date ({len(feas)} feasible solves, none new since trained)",
-              flush=True)
+    stored = _trained_on(folder.root / "surrogates", digest, len(feas))
+    if stored is not None:
         return stored
-    print(f"surrogates: training on {len(feas)} feasible solves (cross-validating "
-          f"{len(SURROGATE_CANDIDATES)} kinds of model) ...", flush=True)
     outlier = np.zeros(len(data), dtype=bool)
     outlier[np.flatnonzero(data["feasible"].to_numpy())] = lap_outliers(feas[TARGET].to_numpy())
     regression = data[~outlier]
@@ -414,18 +414,9 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     out = folder.root / "surrogates"
     model.save(out / "lap_time.npz", validation=validation)
     clf.save(out / "feasibility.npz")
-    best_row = frame[frame["feasible"]].sort_values(TARGET).iloc[0]
-    from .table import choices_of
-
-    best = {n: (best_row[n] if not isinstance(best_row[n], np.floating) else float(best_row[n]))
-            for n in box.names}
-    ensemble.export_lite(out / "lap_time.lite.npz", classifier=clf, meta={
-        "best_design": best, "best_lap_time_s": float(best_row[TARGET]),
-        "best_trial": int(best_row["trial"]), "choices": choices_of(spec),
-        "cv": validation if chosen == "deep-ensemble" else scores.get("deep-ensemble", {}),
-        "model": chosen, "chosen_cv": validation, "campaign": spec.name,
-        **{f"best_{k}": float(best_row[k]) for k in ("energy_per_lap_mj", "regenerated_share")
-           if k in best_row and np.isfinite(best_row[k])}})
+    ensemble.export_lite(out / "lap_time.lite.npz", classifier=clf, meta=_lite_meta(
+        frame, spec, box, chosen, validation,
+        validation if chosen == "deep-ensemble" else scores.get("deep-ensemble", {})))
     (out / "cv.json").write_text(json.dumps(validation, indent=2))
     if scores:
         print("surrogates (cross-validated R2): " + ", ".join(
@@ -434,6 +425,22 @@ def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
         print(f"surrogates: trials {outlier_trials} left out of the regression (laps beyond "
               "Q3 + 3 IQR)")
     return validation
+
+
+def _lite_meta(frame, spec, box, chosen: str, validation: dict, ensemble_cv: dict) -> dict:
+    """What the numpy-only what-if model carries beside its weights: the best design and
+    lap (the refinements included), the model chosen and the cross-validations."""
+    from .table import choices_of
+
+    best_row = frame[frame["feasible"]].sort_values(TARGET).iloc[0]
+    best = {n: (best_row[n] if not isinstance(best_row[n], np.floating) else float(best_row[n]))
+            for n in box.names}
+    return {"best_design": best, "best_lap_time_s": float(best_row[TARGET]),
+            "best_trial": int(best_row["trial"]), "choices": choices_of(spec),
+            "cv": ensemble_cv, "model": chosen, "chosen_cv": validation, "campaign": spec.name,
+            **{f"best_{k}": float(best_row[k]) for k in ("energy_per_lap_mj",
+                                                          "regenerated_share")
+               if k in best_row and np.isfinite(best_row[k])}}
 
 
 def _training_digest(data) -> str:
@@ -450,17 +457,23 @@ def _training_digest(data) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _trained_on(out: Path, digest: str) -> dict | None:
+def _trained_on(out: Path, digest: str, n_feasible: int) -> dict | None:
     """The stored validation when the surrogates in ``out`` were fitted on ``digest``'s
-    data and every file is there, else None."""
+    data and every file is there (a re-run with nothing new), else None; says which."""
     names = ("lap_time.npz", "feasibility.npz", "lap_time.lite.npz", "cv.json")
-    if not all((out / n).is_file() for n in names):
-        return None
-    try:
-        stored = json.loads((out / "cv.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    return stored if stored.get("data_digest") == digest else None
+    stored = None
+    if all((out / n).is_file() for n in names):
+        try:
+            stored = json.loads((out / "cv.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            stored = None
+    if stored is not None and stored.get("data_digest") == digest:
+        print(f"surrogates: up to date ({n_feasible} feasible solves, none new since trained)",
+              flush=True)
+        return stored
+    print(f"surrogates: training on {n_feasible} feasible solves (cross-validating "
+          f"{len(SURROGATE_CANDIDATES)} kinds of model) ...", flush=True)
+    return None
 
 
 def campaign_status(root, storage_url: str | None = None) -> str:
