@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import optuna
+import threadpoolctl
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -39,6 +40,10 @@ import explore  # noqa: E402
 
 warnings.filterwarnings("ignore")
 torch.set_num_threads(1)  # one core per benchmark process; two processes share the machine
+# numpy's BLAS too: with its default threads beside another busy process, one 290-row
+# Cholesky of the values-only GP took 56 ms instead of a few, and a suggestion at 300 trials
+# 3.8 s instead of 0.67 s (measured side by side with one other process, 2026-12-24)
+threadpoolctl.threadpool_limits(1)
 optuna.logging.set_verbosity(optuna.logging.ERROR)
 
 
