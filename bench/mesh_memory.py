@@ -2,7 +2,8 @@
 
 Measures the constants of :mod:`fullmodel.ocp.sizing`: for each spacing, a fresh process builds
 the paper's car on a built-in track (Hermite-Simpson by default), solves it once from the cold
-start, and reports its peak resident memory (``ru_maxrss``) and the solve's wall time. Then a
+start, and reports its peak resident memory (``VmHWM``: ``ru_maxrss`` survives exec and can
+report the parent's) and the solve's wall time. Then a
 least-squares line of peak memory and of solve time against the intervals, beside the
 constants the guard uses. Each spacing is its own JSON under
 ``bench/results/mesh_memory/<track>-<scheme>/`` and is skipped when present.
@@ -26,16 +27,16 @@ sys.path.insert(0, str(ROOT))
 OUT = ROOT / "bench" / "results" / "mesh_memory"
 
 PROBE = """
-import json, resource, sys, time
+import json, sys, time
 import fullmodel as fm
 track, spacing, scheme = sys.argv[1], float(sys.argv[2]), sys.argv[3]
 p = fm.LapTimeProblem(fm.load_vehicle("yu2018-f3-electric"), track, spacing=spacing,
                       scheme=scheme, threads=1, size_check=False)
 t0 = time.perf_counter()
 r = p.solve({})
+hwm = [ln for ln in open("/proc/self/status") if ln.startswith("VmHWM")][0]
 print(json.dumps(dict(intervals=p.n_intervals, solve_s=time.perf_counter() - t0,
-                      status=r.status,
-                      peak_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)))
+                      status=r.status, peak_mb=int(hwm.split()[1]) / 1024)))
 """
 
 

@@ -174,7 +174,8 @@ def test_the_memory_estimate_agrees_with_a_measured_build_and_solve(tmp_path):
     """Peak resident memory of a fresh process that builds and solves chicane-short at 5 m
     against :func:`fullmodel.ocp.sizing.estimate`: within 25% (the constants were measured on
     one machine; allocator and BLAS differ between machines, and the estimate is a guard, not
-    a prediction to the MB)."""
+    a prediction to the MB). The peak is the process's own VmHWM: ``ru_maxrss`` survives exec
+    and gave the pytest parent's 1040 MB in a full test run."""
     import json
     import subprocess
     import sys
@@ -182,12 +183,12 @@ def test_the_memory_estimate_agrees_with_a_measured_build_and_solve(tmp_path):
     from fullmodel.ocp.sizing import estimate
 
     code = (
-        "import json, resource, fullmodel as fm\n"
+        "import json, fullmodel as fm\n"
         "p = fm.LapTimeProblem(fm.load_vehicle('yu2018-f3-electric'), 'chicane-short', "
         "spacing=5.0)\n"
         "p.solve({})\n"
-        "print(json.dumps([p.n_intervals, "
-        "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024]))\n")
+        "hwm = [ln for ln in open('/proc/self/status') if ln.startswith('VmHWM')][0]\n"
+        "print(json.dumps([p.n_intervals, int(hwm.split()[1]) / 1024]))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=tmp_path).stdout
     n, peak_mb = json.loads(out.strip().splitlines()[-1])

@@ -7,8 +7,9 @@ transcription is linear in the number of intervals (one mapped SX function per i
 banded KKT matrix whose fill-in is banded too), so two constants describe it: the peak
 resident memory of a process that built and solved the problem, and the time of one cold
 solve, per interval. ``bench/mesh_memory.py`` measures them (the paper's car, Hermite-Simpson,
-chicane-short at 10 / 5 / 2.5 / 1.25 m: 298 / 343 / 431 / 608 MB at 51 / 103 / 206 / 412
-intervals, a line of 0.86 MB per interval above 254 MB); the constants below round them up.
+chicane-short at 10 / 5 / 2.5 / 1.25 m: 249 / 296 / 386 / 557 MB at 51 / 103 / 206 / 412
+intervals, a line of 0.85 MB per interval above 208 MB; Norisring to 917 intervals, 210 MB +
+0.86 MB); the constants below round them up.
 The trapezoidal scheme has half the variables per interval; it gets the same (safe) figure.
 """
 
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 
 from .problem import ProblemError
 
-BASE_MB = 260.0           # the process with casadi, torch and the model imported, and a tiny NLP
+BASE_MB = 220.0           # the process with casadi, torch and the model imported, and a tiny NLP
 MB_PER_INTERVAL = 0.9     # graph, NLP, IPOPT and MUMPS per interval (measured 0.86)
 SOLVE_S_PER_INTERVAL = 0.1  # one cold solve on one core of a busy machine (measured 0.09)
 
