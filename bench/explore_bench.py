@@ -40,9 +40,8 @@ import explore  # noqa: E402
 
 warnings.filterwarnings("ignore")
 torch.set_num_threads(1)  # one core per benchmark process; two processes share the machine
-# numpy's BLAS too: with its default threads beside another busy process, one 290-row
-# Cholesky of the values-only GP took 56 ms instead of a few, and a suggestion at 300 trials
-# 3.8 s instead of 0.67 s (measured side by side with one other process, 2026-12-24)
+# numpy's BLAS too: its default threads beside another busy process slow the values-only GP's
+# Cholesky factorisations several-fold (README, time per suggestion)
 threadpoolctl.threadpool_limits(1)
 optuna.logging.set_verbosity(optuna.logging.ERROR)
 

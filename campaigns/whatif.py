@@ -23,19 +23,25 @@ from .errors import CampaignError
 __all__ = ["whatif"]
 
 
-def whatif(root, **values) -> dict:
-    from surrogates.lite import LiteModel
-
+def _lite_model_path(root) -> Path:
+    """The numpy-only what-if model of campaign folder ``root``; a one-line error naming
+    what is missing (no campaign at all: nothing to advise; no model: how to train it)."""
     from .folder import IDENTITY
 
-    if not (Path(root) / IDENTITY).is_file():  # advise nothing a non-campaign cannot do
+    if not (Path(root) / IDENTITY).is_file():
         raise CampaignError(f"{str(root)!r} is not a campaign folder (no {IDENTITY}); give "
                             "the folder `chicane campaign run` made")
     path = Path(root) / "surrogates" / "lap_time.lite.npz"
     if not path.is_file():
         raise CampaignError(f"{str(root)!r} has no trained surrogate ({path.name}); run the "
                             "campaign (or `chicane campaign report`) first")
-    model = LiteModel(path)
+    return path
+
+
+def whatif(root, **values) -> dict:
+    from surrogates.lite import LiteModel
+
+    model = LiteModel(_lite_model_path(root))
     meta = model.meta
     choices = meta.get("choices", {})
     best = dict(meta["best_design"])

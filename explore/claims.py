@@ -69,8 +69,8 @@ def claim(study, trial, params: dict, *, box, distributions, rng, lock=None,
     values kept, and a design differs from another when its categories do) that does not.
     Check and claim are made under ``lock`` (``acquire``/``release``; None: one process, one
     trial at a time). Without the claim, two workers that fitted the same models to the same
-    results proposed the same corner design at once, each before the other's params were
-    stored: a chaos soak solved it twice (trials 14 and 15, CI of stop 27). A repeat that was
+    results propose the same corner design at once, each before the other's params are
+    stored, and the design is solved twice. A repeat that was
     another worker's claim not yet stored is recorded (``chicane:claim_race``)."""
     if lock is not None:
         lock.acquire()

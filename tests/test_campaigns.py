@@ -124,16 +124,10 @@ def _analytic(p):
     return v, grad
 
 
-@pytest.fixture(scope="module")
-def synthetic(tmp_path_factory):
-    """A campaign folder filled with analytic results (no solves), surrogates trained."""
-    tmp = tmp_path_factory.mktemp("syn")
-    spec = load_spec(write(tmp, spec_text(name="syn", solves=40) + "\n[surrogate]\nhidden = 32\n"))
-    folder = CampaignFolder.create_or_open(spec, tmp / "syn")
-    study = optuna.load_study(study_name="syn", storage=folder.storage())
-    dists = distributions_of(spec)
-    rng = np.random.default_rng(0)
-    for _ in range(40):
+def _add_analytic_trials(study, dists, n: int, seed: int) -> None:
+    """``n`` solved trials of :func:`_analytic` at uniform random designs."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
         p = {"base_speed_rpm": rng.uniform(3000, 12000), "cpsr": rng.uniform(1.5, 6.0),
              "gear_ratio": rng.uniform(4.0, 12.0)}
         v, g = _analytic(p)
@@ -141,6 +135,16 @@ def synthetic(tmp_path_factory):
             params=p, distributions={k: dists[k] for k in p}, value=v,
             user_attrs={"gradient": g, "status": "Solve_Succeeded"},
             system_attrs={"constraints:violation": 0.0, "chicane:proposal": "random"}))
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    """A campaign folder filled with analytic results (no solves), surrogates trained."""
+    tmp = tmp_path_factory.mktemp("syn")
+    spec = load_spec(write(tmp, spec_text(name="syn", solves=40) + "\n[surrogate]\nhidden = 32\n"))
+    folder = CampaignFolder.create_or_open(spec, tmp / "syn")
+    study = optuna.load_study(study_name="syn", storage=folder.storage())
+    _add_analytic_trials(study, distributions_of(spec), 40, seed=0)
     validation = train_surrogates(folder, study)
     return folder, study, validation
 
@@ -507,15 +511,7 @@ def test_one_best_lap_everywhere_the_refinement_included_and_marked(tmp_path):
     folder = CampaignFolder.create_or_open(spec, tmp_path / "one")
     study = optuna.load_study(study_name="one", storage=folder.storage())
     dists = distributions_of(spec)
-    rng = np.random.default_rng(1)
-    for _ in range(12):
-        p = {"base_speed_rpm": rng.uniform(3000, 12000), "cpsr": rng.uniform(1.5, 6.0),
-             "gear_ratio": rng.uniform(4.0, 12.0)}
-        v, g = _analytic(p)
-        study.add_trial(optuna.trial.create_trial(
-            params=p, distributions={k: dists[k] for k in p}, value=v,
-            user_attrs={"gradient": g, "status": "Solve_Succeeded"},
-            system_attrs={"constraints:violation": 0.0, "chicane:proposal": "random"}))
+    _add_analytic_trials(study, dists, 12, seed=1)
     best = min(study.trials, key=lambda t: t.value)
     p = {"base_speed_rpm": 8400.0, "cpsr": 1.5, "gear_ratio": 7.2}  # the analytic optimum
     v, g = _analytic(p)
