@@ -9,7 +9,9 @@ left out, unit-box inputs, unit-box gradients of the lap) and the same 5 folds
 * ``gek``: chicane's GEK with the class's defaults (squared exponential, Adam, 80 steps, one
   start); ``gek-se-lbfgs`` / ``gek-m52-lbfgs``: the same class with L-BFGS-B (200
   iterations, 5 starts) and the squared-exponential or Matern-5/2 kernel (the latter is what
-  the report and the sampler build, ``explore.models.GEK_SETTINGS``);
+  the report and the sampler build, ``explore.models.GEK_SETTINGS``); ``gek-m52-rot`` /
+  ``gek-m52-auto``: Matern-5/2 in the gradients' principal axes, always or when its
+  likelihood is higher (``GradientGP(rotate=...)``);
 * ``gp``: chicane's values-only GP;
 * ``gpytorch-rbf`` / ``gpytorch-m52``: gpytorch's ``RBFKernelGrad`` / ``Matern52KernelGrad``
   with a multitask likelihood (one noise per output), Adam 150 steps, 3 starts (skipped when
@@ -79,7 +81,11 @@ def cross_validate(U, y, G, seed, fit_predict) -> dict:
 # -- chicane's own models -------------------------------------------------------------------
 GEK_SETTINGS = {"gek": {},
                 "gek-se-lbfgs": dict(optimizer="lbfgs", starts=5, steps=200),
-                "gek-m52-lbfgs": dict(kernel="matern52", optimizer="lbfgs", starts=5, steps=200)}
+                "gek-m52-lbfgs": dict(kernel="matern52", optimizer="lbfgs", starts=5, steps=200),
+                "gek-m52-rot": dict(kernel="matern52", optimizer="lbfgs", starts=5, steps=200,
+                                    rotate="gradients"),
+                "gek-m52-auto": dict(kernel="matern52", optimizer="lbfgs", starts=5, steps=200,
+                                     rotate="auto")}
 
 def _unit_box(d: int):
     from surrogates.box import DesignBox

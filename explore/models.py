@@ -27,8 +27,11 @@ from .results import TARGET, has_gradients
 GEK_MAX = 1200  # value + gradient data the gradient-enhanced GP conditions on, at most
 #: the gradient-enhanced GP's kernel and fit: Matern-5/2 fitted by multi-start L-BFGS-B, which
 #: on real campaigns' cross-validation (``bench/gek_folds.py``) beat the squared exponential,
-#: whose infinite smoothness extrapolates wildly where a limit starts to bind.
-GEK_SETTINGS = dict(kernel="matern52", optimizer="lbfgs")
+#: whose infinite smoothness extrapolates wildly where a limit starts to bind; in the
+#: gradients' principal axes when that frame's likelihood is higher (``rotate="auto"``: a lap
+#: that depends on a ratio of two variables, base speed over gear ratio, is a valley across
+#: the box's diagonal, which an axis-aligned kernel fits poorly).
+GEK_SETTINGS = dict(kernel="matern52", optimizer="lbfgs", rotate="auto")
 MODELS = ("auto", "ensemble", "gp", "gek")
 
 

@@ -15,9 +15,10 @@ design is proposed. The parts, each a module with one job:
 * :mod:`explore.acquisition`: log EI (or LCB) plus log P(feasible) plus the local penalty of
   pending designs, maximised over a candidate pool and polished;
 * :mod:`explore.optuna_gp`: Optuna's GP-EI on the sampler's output scale, which proposes when
-  the values-only choice picks the GP (``chicane:proposal = "gp"``) and when the model ranks
-  the latest results badly (Kendall tau below ``tau_threshold`` over the last ``tau_window``
-  predicted results: ``"gp-fallback"``); a GP-EI proposal that repeats an evaluated design is
+  the values-only choice picks the GP (``chicane:proposal = "gp"``) and when a values-only
+  model ranks the latest results badly (Kendall tau below ``tau_threshold`` over the last
+  ``tau_window`` predicted results: ``"gp-fallback"``; never from the gradient-enhanced GP,
+  which knows more than a values-only GP); a GP-EI proposal that repeats an evaluated design is
   replaced by the sampler's own (``chicane:gp_repeat``);
 * :mod:`explore.claims`: every model-based proposal is claimed before it is returned
   (``chicane:design``, checked and written under ``design_lock``, a campaign's budget gate),
@@ -185,7 +186,10 @@ class SurrogateSampler(BaseSampler):
             if model.kind == "gaussian-process" and self.model == "auto":
                 # the GP won on held-out error: Optuna's tuned GP-EI proposes
                 params = self._gp_proposal(study, trial, box, model, "gp", search_space)
-            if not params and self._ranks_badly(finished):
+            # not with the gradient-enhanced GP: Optuna's GP sees one number per solve where
+            # it sees d + 1, and on the lap-time benchmark none of its 26 fallback proposals
+            # improved on the incumbent (41-46% of the GEK's own did)
+            if not params and model.kind != "gradient-gp" and self._ranks_badly(finished):
                 params = self._gp_proposal(study, trial, box, model, "gp-fallback",
                                            search_space)
             if params:

@@ -36,9 +36,10 @@ from .table import TrainingData
 __all__ = ["GradientGP"]
 
 _DEFAULTS = dict(steps=80, lr=0.05, seed=0, init=None, warm_steps=None, max_data=None,
-                 kernel="se", optimizer="adam", starts=1)
+                 kernel="se", optimizer="adam", starts=1, rotate="none")
 KERNELS = ("se", "matern52")
 OPTIMIZERS = ("adam", "lbfgs")
+ROTATIONS = ("none", "gradients", "auto")
 _SQRT5 = math.sqrt(5.0)
 
 
@@ -59,7 +60,18 @@ class GradientGP(Surrogate):
     gradient components, n (d + 1): beyond it the fit uses a seeded random subset of the rows,
     see ``Surrogate._max_rows``; None conditions on all), kernel="se" or "matern52",
     optimizer="adam" or "lbfgs", starts=1 (L-BFGS-B: the default start, then seeded random
-    ones; the best likelihood wins).
+    ones; the best likelihood wins), rotate="none", "gradients" or "auto" (below).
+
+    ``rotate="gradients"`` gives the ARD kernel the axes of the gradients' outer-product
+    matrix C = mean(g g^T) (the active-subspace directions, Constantine, "Active Subspaces",
+    SIAM 2015) instead of the box's: a lap that depends on a combination of variables (the
+    motor's base speed over the gear ratio, a valley across the box's diagonal) is then
+    smooth along one kernel axis and steep along another, where an axis-aligned kernel needs
+    short length scales on both. Inputs are rotated about the box centre, z = (u - 1/2) W +
+    1/2, and gradients with them, g_z = g_u W (W orthogonal). ``"auto"`` fits both frames
+    and keeps the higher marginal likelihood (the same data under two kernels; W comes from
+    the data, not from the likelihood, so the rotated frame has no extra fitted
+    hyperparameters). Without gradients there is nothing to rotate by.
 
     The cost of a fit grows as (n (d + 1))^3: a 5-fold cross-validation in 2-D took 9 s on 100
     rows, 24 s on 200 and 129 s on 400 (one thread, on a loaded machine), so a campaign of
@@ -74,7 +86,8 @@ class GradientGP(Surrogate):
             raise SurrogateError(f"GradientGP: unknown settings {sorted(unknown)}; known are "
                                  f"{sorted(_DEFAULTS)}")
         settings = {**_DEFAULTS, **kwargs}
-        for name, allowed in (("kernel", KERNELS), ("optimizer", OPTIMIZERS)):
+        for name, allowed in (("kernel", KERNELS), ("optimizer", OPTIMIZERS),
+                              ("rotate", ROTATIONS)):
             if settings[name] not in allowed:
                 raise SurrogateError(f"GradientGP: {name} = {settings[name]!r}; expected one "
                                      f"of {allowed}")
@@ -210,7 +223,37 @@ class GradientGP(Surrogate):
                     range(int(self.params.get("starts", 1)) - 1)]
         return out
 
+    @staticmethod
+    def _gradient_axes(G: np.ndarray) -> np.ndarray:
+        """Orthonormal W whose columns are the eigenvectors of mean(g g^T), largest first
+        (signs fixed so that each column's largest entry is positive: a deterministic frame)."""
+        C = G.T @ G / max(len(G), 1)
+        w, V = np.linalg.eigh(C)
+        V = V[:, np.argsort(w)[::-1]]
+        return V * np.sign(V[np.argmax(np.abs(V), axis=0), np.arange(V.shape[1])])
+
+    def _frame(self, U: torch.Tensor) -> torch.Tensor:
+        """Unit-box points in the kernel's frame (the identity unless rotated)."""
+        W = getattr(self, "_W", None)
+        return U if W is None else (U - 0.5) @ W + 0.5
+
     def _fit(self, data: TrainingData) -> None:
+        rotate = self.params.get("rotate", "none")
+        if data.G is None or rotate == "none":
+            self._W = None
+            return self._fit_frame(data)
+        frames = [self._gradient_axes(data.G)] if rotate == "gradients" else [
+            None, self._gradient_axes(data.G)]
+        best = None
+        for W in frames:
+            self._W = None if W is None else torch.as_tensor(W, dtype=torch.float64)
+            self._fit_frame(data)
+            if best is None or self.metadata["nll"] < best[0]:
+                best = (self.metadata["nll"], self._state(), dict(self.metadata))
+        self._set_state(best[1])
+        self.metadata.update(best[2], rotated=self._W is not None)
+
+    def _fit_frame(self, data: TrainingData) -> None:
         torch.manual_seed(int(self.params["seed"]))
         U = torch.as_tensor(data.U, dtype=torch.float64)
         n, d = U.shape
@@ -218,7 +261,10 @@ class GradientGP(Surrogate):
         self.y_std = float(np.std(data.y)) or 1.0
         y = torch.as_tensor((data.y - self.y_mean) / self.y_std)
         with_g = data.G is not None
-        target = torch.cat([y, torch.as_tensor(data.G / self.y_std).reshape(-1)]) if with_g else y
+        G = data.G
+        if with_g and self._W is not None:
+            U, G = self._frame(U), G @ self._W.numpy()
+        target = torch.cat([y, torch.as_tensor(G / self.y_std).reshape(-1)]) if with_g else y
         warm = self.params.get("warm_steps")
         steps = int(self.params["steps"]) if self.params.get("init") is None else (
             int(warm) if warm is not None else max(10, int(self.params["steps"]) // 4))
@@ -241,7 +287,7 @@ class GradientGP(Surrogate):
 
     def torch_predict(self, u: torch.Tensor):
         ell, sf2, _, _ = self._unpack(self.theta)
-        ks = sf2 * self._blocks(u, self._U, ell, False, self._with_g)  # (m, N)
+        ks = sf2 * self._blocks(self._frame(u), self._U, ell, False, self._with_g)  # (m, N)
         mean = (ks @ self._alpha).squeeze(-1)
         v = torch.linalg.solve_triangular(self._L, ks.T, upper=False)
         var = (sf2 - (v**2).sum(0)).clamp_min(1e-12 * sf2)
@@ -263,11 +309,14 @@ class GradientGP(Surrogate):
     def _state(self):
         return {"theta": self.theta.numpy(), "U": self._U.numpy(), "L": self._L.numpy(),
                 "alpha": self._alpha.numpy(), "with_g": self._with_g, "y_mean": self.y_mean,
-                "y_std": self.y_std}
+                "y_std": self.y_std,
+                "W": None if getattr(self, "_W", None) is None else self._W.numpy()}
 
     def _set_state(self, state) -> None:
         self.theta = torch.as_tensor(state["theta"])
         self._U, self._L = torch.as_tensor(state["U"]), torch.as_tensor(state["L"])
         self._alpha, self._with_g = torch.as_tensor(state["alpha"]), bool(state["with_g"])
         self.y_mean, self.y_std = state["y_mean"], state["y_std"]
+        W = state.get("W")
+        self._W = None if W is None else torch.as_tensor(W)
         self._fitted = True

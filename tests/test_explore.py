@@ -180,6 +180,16 @@ def test_bad_ranking_falls_back_to_gp_and_is_recorded():
     assert "chicane:predicted" in attrs
 
 
+def test_gradient_enhanced_gp_does_not_fall_back_to_values_only_gp():
+    """The same reversed ranking with the gradient-enhanced GP (the default with gradients):
+    Optuna's values-only GP knows less than it, so the sampler's own proposal is made."""
+    study, dists, sampler = _seeded_study(n=12, seed=2, predicted=lambda v: -v)
+    trial = study.ask(dists)
+    attrs = study._storage.get_trial_system_attrs(trial._trial_id)
+    assert attrs["chicane:model"] == "gradient-gp"
+    assert attrs["chicane:proposal"] in ("surrogate", "surrogate-explore")
+
+
 def test_parallel_threads_respect_the_budget_and_do_not_repeat():
     study = explore.minimize(quad, SPACE, 16, seed=0, sampler="surrogate", n_workers=2)
     assert len(study.trials) == 16
