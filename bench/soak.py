@@ -3,6 +3,7 @@
     python bench/soak.py --minutes 5                      # PostgreSQL (throwaway server)
     python bench/soak.py --minutes 5 --storage journal    # the default journal file
     python bench/soak.py --minutes 120 --require kill=40,restart=3,full=1,corrupt=1
+    python bench/soak.py --mode full-disk --storage journal   # only a 3-minute full disk
 
 A campaign on the short built-in track (2 design variables, the default surrogate sampler,
 20 m mesh, real 14-DOF solves) runs with 4 worker processes. The soak restarts a worker that
@@ -26,6 +27,11 @@ finish it, and the audit checks, from freshly opened storage:
 * every completed trial's stored solve passes its checksums;
 * every FAIL trial has a reason;
 * the best trial read by a fresh process equals the one in the report.
+
+``--mode full-disk`` injects one fault only: with ``--solves`` (24) as the budget, the disk is
+filled (every free byte) once a third of the budget is solved, for ``--full-s`` (180) seconds,
+and then freed. No worker is restarted: the workers must wait for space and finish the budget
+by themselves, so a worker that exits non-zero is a violation, beside the audit's own checks.
 
 It prints a table (faults injected by kind, trials by outcome, solves lost, duplicates) and
 exits 1 on any violation (or when ``--require`` counts of injected faults were not reached).
@@ -86,9 +92,10 @@ class Soak:
         self.base.chmod(0o755)  # the database server runs as its own user
         self.out = Path(args.out) if args.out else HERE / "bench" / "results" / "soak"
         self.out.mkdir(parents=True, exist_ok=True)
-        self.chaos = open(self.out / f"chaos-{args.storage}-{args.seed}.jsonl", "w")
+        tag = "" if args.mode == "chaos" else f"{args.mode}-"
+        self.chaos = open(self.out / f"chaos-{tag}{args.storage}-{args.seed}.jsonl", "w")
         self.counts = {"kill_worker": 0, "kill_solver": 0, "db_restart": 0, "full_disk": 0,
-                       "corrupt": 0, "worker_restarted": 0}
+                       "corrupt": 0, "worker_restarted": 0, "worker_exited": 0}
         self.workers: list[subprocess.Popen | None] = [None] * WORKERS
         self.mount = None
         self.pgdata = None
@@ -146,6 +153,8 @@ class Soak:
                                            stderr=subprocess.DEVNULL, cwd=HERE)
 
     def tend_workers(self, *, restart: bool) -> None:
+        """Start the missing workers; restart one that exited non-zero (``restart``), or else
+        count its exit once (``worker_exited``)."""
         for i, w in enumerate(self.workers):
             if w is None:
                 self.start_worker(i)
@@ -153,6 +162,10 @@ class Soak:
                 log_event(self.chaos, "worker_restarted", slot=i, exit=w.returncode)
                 self.counts["worker_restarted"] += 1
                 self.start_worker(i)
+            elif w.poll() is not None and w.returncode != 0 and not getattr(w, "counted", 0):
+                w.counted = 1
+                log_event(self.chaos, "worker_exited", slot=i, exit=w.returncode)
+                self.counts["worker_exited"] += 1
 
     # -- faults ----------------------------------------------------------------------------------
     def kill(self) -> None:
@@ -176,10 +189,11 @@ class Soak:
         pgserver.restart(self.pgdata, down_s=down)
         self.counts["db_restart"] += 1
 
-    def full_disk(self) -> None:
+    def full_disk(self, hold: float | None = None, restart: bool = True) -> None:
+        """Fill the campaign's disk for ``hold`` s (default 20-40 s), tending the workers."""
         if self.mount is None:
             return
-        hold = self.rng.uniform(20, 40)
+        hold = self.rng.uniform(20, 40) if hold is None else hold
         st = os.statvfs(self.mount)
         free = st.f_bavail * st.f_frsize
         filler = self.mount / "filler"
@@ -192,7 +206,7 @@ class Soak:
         self.counts["full_disk"] += 1
         end = time.time() + hold
         while time.time() < end:
-            self.tend_workers(restart=True)
+            self.tend_workers(restart=restart)
             time.sleep(1)
         filler.unlink()
         log_event(self.chaos, "disk_freed")
@@ -245,7 +259,35 @@ class Soak:
         plan.append((self.rng.uniform(0.55, 0.75) * seconds, "corrupt"))
         return sorted(plan)
 
+    def run_full_disk(self) -> int:
+        """``--mode full-disk`` (module docstring)."""
+        from campaigns.worker import budget_used
+
+        self.setup()
+        if self.mount is None:
+            print("soak: the full-disk mode needs a tmpfs (root): nothing to test")
+            return 1
+        t0 = time.time()
+        budget = self.args.solves
+        folder, study = self.study()
+        folder.set_budget(study, solves=budget)
+        log_event(self.chaos, "start", mode="full-disk", storage=self.args.storage,
+                  budget=budget, full_s=self.args.full_s)
+        self.tend_workers(restart=False)
+        end = t0 + 1800
+        while budget_used(self.study()[1]) < budget // 3 and time.time() < end:
+            self.tend_workers(restart=False)
+            time.sleep(2)
+        self.full_disk(hold=self.args.full_s, restart=False)
+        while any(w is None or w.poll() is None for w in self.workers) and time.time() < end:
+            self.tend_workers(restart=False)
+            time.sleep(1)
+        self.tend_workers(restart=False)
+        return self.audit(budget, time.time() - t0)
+
     def run(self) -> int:
+        if self.args.mode == "full-disk":
+            return self.run_full_disk()
         from campaigns.worker import budget_used
 
         self.setup()
@@ -391,12 +433,19 @@ class Soak:
             violations.append(f"best trial: fresh process {fresh_best.stdout.strip() or '?'} "
                               f"({fresh_best.stderr.strip()[-200:]}), report {report_best} "
                               f"({rep.stderr.strip()[-200:]})")
-        summary = {"storage": self.args.storage, "seed": self.args.seed,
+        summary = {"mode": self.args.mode, "storage": self.args.storage, "seed": self.args.seed,
                    "minutes": self.args.minutes, "wall_s": round(wall_s), "budget": budget,
                    "faults": self.counts, "trials": by_state, "requeues_recorded": requeues,
                    "claim_races": claim_races, "plain_fails": plain_fails,
                    "solves_lost": len(lost), "duplicates": sum(len(v) - 1 for v in dups.values()),
                    "best_trial": report_best, "violations": violations}
+        if self.args.mode == "full-disk":
+            for k in ("worker_exited", "worker_restarted"):
+                if self.counts[k]:
+                    violations.append(f"{k} = {self.counts[k]}: the workers were to wait out "
+                                      "the full disk by themselves")
+            if not self.counts["full_disk"]:
+                violations.append("the disk was never filled")
         need = dict((k, int(v)) for k, v in (x.split("=") for x in self.args.require.split(",")
                                               if x)) if self.args.require else {}
         got = {"kill": self.counts["kill_worker"] + self.counts["kill_solver"],
@@ -405,15 +454,18 @@ class Soak:
         for k, v in need.items():
             if got.get(k, 0) < v:
                 violations.append(f"faults injected: {k} = {got.get(k, 0)}, required {v}")
-        (self.out / f"soak-{self.args.storage}-{self.args.seed}.json").write_text(
+        tag = "" if self.args.mode == "chaos" else f"{self.args.mode}-"
+        (self.out / f"soak-{tag}{self.args.storage}-{self.args.seed}.json").write_text(
             json.dumps(summary, indent=2))
         self.print_table(summary)
         return 1 if violations else 0
 
     @staticmethod
     def print_table(s: dict) -> None:
-        print(f"\nchaos soak: {s['storage']}, seed {s['seed']}, {s['minutes']} min of chaos, "
-              f"{s['wall_s']} s in all, budget {s['budget']}")
+        what = (f"{s['minutes']} min of chaos" if s.get("mode", "chaos") == "chaos"
+                else "one long full disk, no restarts")
+        print(f"\nchaos soak: {s['storage']}, seed {s['seed']}, {what}, {s['wall_s']} s in "
+              f"all, budget {s['budget']}")
         print("| faults injected | count |\n|---|---|")
         for k, v in s["faults"].items():
             print(f"| {k} | {v} |")
@@ -449,6 +501,11 @@ class Soak:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mode", choices=("chaos", "full-disk"), default="chaos",
+                    help="every fault (default), or only one long full disk")
+    ap.add_argument("--solves", type=int, default=24, help="full-disk mode: the budget")
+    ap.add_argument("--full-s", type=float, default=180.0,
+                    help="full-disk mode: how long the disk stays full (default 180)")
     ap.add_argument("--minutes", type=float, default=5.0, help="chaos time (default 5)")
     ap.add_argument("--storage", choices=("postgresql", "journal"), default="postgresql")
     ap.add_argument("--seed", type=int, default=0)

@@ -383,6 +383,13 @@ def _campaign_verify(args) -> int:
     return 1 if found else 0
 
 
+def _campaign_repair(args) -> int:
+    from campaigns.repair import repair_journal
+
+    print("\n".join(repair_journal(args.dir).lines()))
+    return 0
+
+
 def _campaign_status(args) -> int:
     from campaigns.campaign import campaign_status
 
@@ -483,14 +490,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="chicane", description="Race-car design by minimum-lap-time optimal control.",
-        epilog=f"Outputs go to ./{OUTPUT_ROOT}/ unless --out or --dir says otherwise.",
-    )
-    parser.set_defaults(debug=False)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
+def _add_inspect_commands(sub) -> None:
+    """tire, vehicle, design and track: look at the inputs."""
     tire = sub.add_parser("tire", help="inspect tire property files").add_subparsers(
         dest="tire_command", required=True
     )
@@ -520,6 +521,9 @@ def _parser() -> argparse.ArgumentParser:
     tshow.add_argument("--out", default=str(OUTPUT_ROOT / "track"), help="folder for the PNG")
     tshow.set_defaults(func=_track_show)
 
+
+def _add_solve_command(sub) -> None:
+    """solve: one full minimum-lap-time solve."""
     solve = sub.add_parser("solve", help="one full minimum-lap-time solve")
     solve.add_argument("--track", default="nuerburgring",
                        help="built-in track, CSV file or fastest-lap circuit .xml "
@@ -566,6 +570,9 @@ def _parser() -> argparse.ArgumentParser:
     _add_model_arguments(solve)
     solve.set_defaults(func=_solve)
 
+
+def _add_simulate_command(sub) -> None:
+    """simulate: an open-loop manoeuvre."""
     sim = sub.add_parser("simulate", help="open-loop manoeuvre of the 14-DOF model")
     sim.add_argument(
         "maneuver",
@@ -581,6 +588,9 @@ def _parser() -> argparse.ArgumentParser:
     _add_model_arguments(sim)
     sim.set_defaults(func=_simulate)
 
+
+def _add_campaign_commands(sub) -> None:
+    """campaign run/create/worker (running one) and the commands that read one."""
     camp = sub.add_parser("campaign", help="design campaigns").add_subparsers(
         dest="campaign_command", required=True)
     crun = camp.add_parser("run", help="create or resume a campaign and run it")
@@ -608,6 +618,11 @@ def _parser() -> argparse.ArgumentParser:
     cwork.add_argument("--storage", help="storage URL of the campaign")
     cwork.add_argument("--study", help="join campaign STUDY from --storage (another machine)")
     cwork.set_defaults(func=_campaign_worker)
+    _add_campaign_readers(camp)
+
+
+def _add_campaign_readers(camp) -> None:
+    """campaign verify/repair/status/export/report/presets."""
     cver = camp.add_parser(
         "verify", help="check every stored solve against its checksum",
         description="Check every stored solve against its checksum. Exit status 0 when all "
@@ -618,6 +633,15 @@ def _parser() -> argparse.ArgumentParser:
     cver.add_argument("--no-requeue", action="store_true",
                       help="report only; do not queue corrupt results to be solved again")
     cver.set_defaults(func=_campaign_verify)
+    crepair = camp.add_parser(
+        "repair", help="make a journal with glued (torn) lines readable again",
+        description="Split the journal's glued lines into their records, keep every intact "
+                    "record, drop the torn pieces (a torn trial creation becomes a FAIL trial "
+                    "so that later trials keep their numbers), and say what was dropped. A "
+                    "byte-for-byte backup is written beside the journal first; a journal that "
+                    "parses is left untouched. Stop the campaign's workers first.")
+    crepair.add_argument("dir", help="campaign folder (its study.journal is repaired)")
+    crepair.set_defaults(func=_campaign_repair)
     cstat = camp.add_parser("status", help="table of a campaign's trials")
     cstat.add_argument("dir", help="campaign folder")
     cstat.add_argument("--storage", help="storage URL of the campaign (default: the folder's)")
@@ -637,6 +661,18 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_parser("presets", help="list the packaged campaign presets").set_defaults(
         func=_campaign_presets)
 
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="chicane", description="Race-car design by minimum-lap-time optimal control.",
+        epilog=f"Outputs go to ./{OUTPUT_ROOT}/ unless --out or --dir says otherwise.",
+    )
+    parser.set_defaults(debug=False)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_inspect_commands(sub)
+    _add_solve_command(sub)
+    _add_simulate_command(sub)
+    _add_campaign_commands(sub)
     wif = sub.add_parser("whatif", help="surrogate prediction for a design of a campaign")
     wif.add_argument("dir", help="campaign folder")
     wif.add_argument("--set", action="append", metavar="NAME=VALUE", help="design value")

@@ -288,8 +288,9 @@ class CampaignFolder:
     def save_solve(self, stem: Path, result, extra: dict | None = None) -> Path:
         """Store trajectory (Parquet), primal-dual vectors (npz) and a JSON with checksums,
         the JSON last; returns the JSON's local path. ``self.last_sha256`` is the JSON's own
-        checksum, which the reporting trial records. A full disk or read-only folder is a
-        one-line :class:`CampaignError` and leaves no partial files."""
+        checksum, which the reporting trial records. A full disk is waited out for up to the
+        campaign's ``outage_s`` (:meth:`retry`); a read-only folder, or a disk still full then,
+        is a one-line :class:`CampaignError`; neither leaves partial files."""
         stem = Path(stem)
         buf = io.BytesIO()
         result.trajectory.to_parquet(buf, index=False)
@@ -306,10 +307,13 @@ class CampaignFolder:
         js = json.dumps(meta, indent=2, default=float).encode()
         items = list(zip(names, (pq, npz, js), strict=True))
         local = FolderArtifacts(stem.parent, fsync=self.store.kind == "folder")
-        try:
-            local.put_many(items)  # the local copy (the store itself, or the store's cache)
-        except OSError as exc:
-            raise write_error(stem.parent / names[0], exc) from None
+        def write():
+            try:
+                local.put_many(items)  # the local copy (the store itself, or its cache)
+            except OSError as exc:
+                raise write_error(stem.parent / names[0], exc) from None
+
+        self.retry(write, f"writing solve {stem.name}")  # a full disk: wait for space
         if self.store.kind == "database":
             if self.defer_uploads:  # the caller uploads them (take_uploads) before reporting
                 self._uploads.append((stem.name, items))

@@ -29,15 +29,17 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import random
 import time
 from pathlib import Path
 from urllib.parse import urlsplit, urlunsplit
 
-from .errors import CampaignError, write_error
+from .errors import FULL, CampaignError, DiskFull, write_error
 
-__all__ = ["open_storage", "retrying", "set_trial_attrs", "StorageUnavailable", "is_transient",
-           "is_postgres", "is_rdb", "sqlalchemy_url", "redact", "engine_of", "OUTAGE_BUDGET_S"]
+__all__ = ["open_storage", "retrying", "is_disk_full", "set_trial_attrs", "StorageUnavailable",
+           "is_transient", "is_postgres", "is_rdb", "sqlalchemy_url", "redact", "engine_of",
+           "OUTAGE_BUDGET_S"]
 
 log = logging.getLogger("chicane.storage")
 OUTAGE_BUDGET_S = 600.0
@@ -108,10 +110,28 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
+def is_disk_full(exc: BaseException) -> bool:
+    """A write that failed for want of space, here or on the database server (PostgreSQL's
+    SQLSTATE 53100, ``psycopg.errors.DiskFull``)."""
+    seen = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if isinstance(e, DiskFull) or (isinstance(e, OSError) and e.errno in FULL):
+            return True
+        if getattr(e, "sqlstate", None) == "53100" or type(e).__name__ == "DiskFull":
+            return True
+        e = getattr(e, "orig", None) or e.__cause__ or e.__context__
+    return False
+
+
 def is_transient(exc: BaseException) -> bool:
-    """A lost or refused connection (worth retrying), not a bad query or bad data."""
+    """A lost or refused connection, or a full disk (worth retrying: space comes back when
+    someone frees it), not a bad query or bad data."""
     import sqlalchemy.exc as sa_exc
 
+    if is_disk_full(exc):
+        return True
     seen = set()
     e: BaseException | None = exc
     while e is not None and id(e) not in seen:
@@ -132,27 +152,35 @@ def is_transient(exc: BaseException) -> bool:
 
 
 def retrying(fn, *, what: str, url: str = "", budget_s: float = OUTAGE_BUDGET_S,
-             first_delay_s: float = 0.5, max_delay_s: float = 30.0, on_retry=None):
-    """``fn()``, repeated after transient storage errors with exponential backoff until it
-    succeeds or ``budget_s`` seconds have passed (then :class:`StorageUnavailable`)."""
+             first_delay_s: float = 0.5, max_delay_s: float = 30.0, on_retry=None,
+             log_every_s: float = 60.0):
+    """``fn()``, repeated after transient errors (a lost connection, a full disk) with
+    exponential backoff until it succeeds or ``budget_s`` seconds have passed (then
+    :class:`StorageUnavailable`, or :class:`DiskFull` when the disk stayed full); a warning
+    when the waiting starts and every ``log_every_s`` while it lasts."""
     t0 = time.monotonic()
     delay = first_delay_s
-    attempt = 0
+    logged = -math.inf
     while True:
         try:
             return fn()
         except Exception as exc:  # noqa: BLE001 - classified below
             if not is_transient(exc):
                 raise
+            full = is_disk_full(exc)
             waited = time.monotonic() - t0
             if waited >= budget_s:
+                if full:
+                    raise DiskFull(f"the disk stayed full for {waited:.0f} s while {what} "
+                                   f"(limit {budget_s:.0f} s): {_first_line(exc)}") from None
                 raise StorageUnavailable(
                     f"storage {redact(url)!r} unreachable for {waited:.0f} s while {what} "
                     f"(limit {budget_s:.0f} s): {_first_line(exc)}") from None
-            attempt += 1
-            if attempt == 1 or attempt % 5 == 0:
-                log.warning("storage unreachable while %s (%s); retrying for up to %.0f s",
-                            what, _first_line(exc), budget_s - waited)
+            if time.monotonic() - logged >= log_every_s:
+                logged = time.monotonic()
+                log.warning("%s while %s (%s); waited %.0f s, retrying for up to %.0f s more",
+                            "the disk is full" if full else "storage unreachable", what,
+                            _first_line(exc), waited, budget_s - waited)
             if on_retry is not None:
                 on_retry(exc)
             time.sleep(min(delay * (0.75 + 0.5 * random.random()), budget_s - waited + 0.1))

@@ -479,14 +479,27 @@ def test_full_disk_never_tears_the_journal(tmp_path, small_disk):
     assert again.user_attrs == {"small": 1}
 
 
+def _fill(disk, leave_kb: int):
+    """Fill ``disk`` but ``leave_kb`` kB (room for the start probe and journal lines, not for
+    a solve's files); the filler's path."""
+    filler = disk / "filler"
+    with open(filler, "wb") as fh:
+        free = os.statvfs(disk).f_bavail * os.statvfs(disk).f_frsize
+        fh.write(b"\0" * max(free - leave_kb * 1024, 0))
+    return filler
+
+
 def test_full_disk_and_read_only_folder(tmp_path, small_disk):
-    spec_path, root = make_campaign(tmp_path, solves=1, root=small_disk / "c")
+    """A read-only folder is a one-line error at start that changes nothing; a disk that stays
+    full beyond the campaign's ``outage_s`` (8 s here) is a one-line error after the wait,
+    with the completed trial and its stored solve intact, no partial file, the trial failed
+    for the disk and re-queued; with space again the campaign finishes."""
+    spec_path, root = make_campaign(tmp_path, solves=1, root=small_disk / "c", outage=8)
     w = start_worker(root)
     _, err = w.communicate(timeout=600)
     assert w.returncode == 0, err
     first = completed(study_of(root))
     assert len(first) == 1
-    # read-only folder: a one-line error at start; nothing changes
     before = _tree(root)
     subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
     try:
@@ -497,28 +510,58 @@ def test_full_disk_and_read_only_folder(tmp_path, small_disk):
     assert w.returncode == 2 and "read-only" in err, err
     assert len(err.strip().splitlines()) == 1
     assert _tree(root) == before
-    # full disk: the solve runs, its result cannot be stored: a clear error, nothing corrupted
     folder = CampaignFolder.open(root)
     folder.set_budget(study_of(root), solves=3)
-    filler = small_disk / "filler"
-    with open(filler, "wb") as fh:  # fill what is left but a few kB (the probe, the journal)
-        free = os.statvfs(small_disk).f_bavail * os.statvfs(small_disk).f_frsize
-        fh.write(b"\0" * max(free - 24 * 1024, 0))
+    filler = _fill(small_disk, 24)
     w = start_worker(root)
     _, err = w.communicate(timeout=600)
-    assert w.returncode == 2 and "the disk is full" in err, err
+    assert w.returncode == 2 and "the disk stayed full for" in err, err
+    assert "(limit 8 s)" in err.strip().splitlines()[-1]
     filler.unlink()
     study = study_of(root)
-    for n, t in first.items():  # the completed trial and its stored solve are intact
+    for n, t in first.items():
         assert study.trials[n].state == TrialState.COMPLETE and study.trials[n].value == t.value
-    assert not list((root / "solves").glob("*.tmp"))  # no partial files left
+    assert not list((root / "solves").glob("*.tmp"))
     hit = [t for t in study.trials if t.state == TrialState.FAIL]
-    assert len(hit) == 1 and "the disk is full" in hit[0].user_attrs["fail_reason"]
+    assert len(hit) == 1 and "the disk stayed full" in hit[0].user_attrs["fail_reason"]
     assert hit[0].user_attrs["requeued"] is True  # not the design's fault: solved again
     w = start_worker(root)  # space again: the campaign finishes
     _, err = w.communicate(timeout=600)
     assert w.returncode == 0, err
     check_campaign(root, "", 3)
+
+
+def test_a_full_disk_is_waited_out_and_the_campaign_goes_on_by_itself(tmp_path, small_disk):
+    """The disk fills while a worker runs (room for the journal, not for a solve's files): the
+    worker logs that the disk is full and waits (within ``outage_s``, 300 s) instead of
+    exiting; 10 s after its first warning the space returns, and the same process finishes
+    the budget: exit 0, 3 solves, none failed, none twice, every solve stored and intact."""
+    spec_path, root = make_campaign(tmp_path, solves=3, root=small_disk / "c", outage=300)
+    filler = _fill(small_disk, 24)
+    err_path = tmp_path / "worker.err"
+
+    def logs() -> str:
+        return "".join(p.read_text(errors="replace") for p in (root / "logs").glob("*.log"))
+
+    with open(err_path, "w") as err_fh:
+        w = subprocess.Popen([sys.executable, "-m", "campaigns.worker", str(root)],
+                             stdout=subprocess.DEVNULL, stderr=err_fh, text=True)
+        try:
+            deadline = time.time() + 300
+            while "the disk is full while" not in logs():
+                assert w.poll() is None, err_path.read_text() + logs()
+                assert time.time() < deadline, "the worker never met the full disk"
+                time.sleep(0.5)
+            time.sleep(10)
+            assert w.poll() is None, err_path.read_text()  # still waiting, not exited
+            filler.unlink()
+            assert w.wait(timeout=600) == 0, err_path.read_text() + logs()
+        finally:
+            if w.poll() is None:
+                w.kill()
+    study = check_campaign(root, "", 3)
+    assert not [t for t in study.trials if t.state == TrialState.FAIL]
+    assert not list((root / "solves").glob("*.tmp"))
 
 
 def test_corrupted_result_is_detected_reported_and_solved_again(tmp_path, storage_url):

@@ -8,6 +8,8 @@ fails here.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -428,6 +430,50 @@ def test_gek_matern_lbfgs_uses_gradients_and_checks_its_settings():
                        (dict(starts=0), "starts = 0")):
         with pytest.raises(S.SurrogateError, match=words):
             S.GradientGP(box, target="y", **bad)
+
+
+def test_gek_in_the_gradients_axes_learns_a_diagonal_ridge(tmp_path):
+    """A function of one diagonal combination t = (a - b) / sqrt(2) (plus a weak third
+    variable), 12 points with gradients in 3-D, 4 seeds. Analytic: every gradient is parallel
+    to w = (1, -1, 0) / sqrt(2) up to the 0.05 of the third variable, so the first principal
+    axis is w (|cos| >= 0.999). With ``rotate="auto"`` the rotated frame is chosen and its
+    held-out RMSE is below the axis-aligned fit's on every seed (ratio under 0.8; median
+    under 0.7; measured 0.11-0.72, median 0.59): the kernel needs one long and one short length
+    scale instead of two short ones. Saved and loaded, it predicts the same (the frame is part
+    of its state)."""
+    box = S.DesignBox.from_bounds({"a": (0.0, 1.0), "b": (0.0, 1.0), "c": (0.0, 1.0)})
+    w = np.array([1.0, -1.0, 0.0]) / math.sqrt(2.0)
+
+    def f(X):
+        t = X @ w
+        return np.sin(4 * t) + 2 * t**2 + 0.05 * X[:, 2]
+
+    def grad(X):
+        t = X @ w
+        return (4 * np.cos(4 * t) + 4 * t)[:, None] * w + np.array([0.0, 0.0, 0.05])
+
+    kw = dict(target="y", kernel="matern52", optimizer="lbfgs", starts=3)
+    ratios = []
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        X, Xq = rng.random((12, 3)), rng.random((2000, 3))
+        df = pd.DataFrame(X, columns=box.names)
+        df["y"] = f(X)
+        for j, name in enumerate(box.names):
+            df[S.gradient_column("y", name)] = grad(X)[:, j]
+        plain = S.GradientGP(box, **kw).fit(df)
+        rot = S.GradientGP(box, rotate="auto", **kw).fit(df)
+        assert rot.metadata["rotated"] is True, seed
+        assert abs(float(rot._W[:, 0].numpy() @ w)) >= 0.999, seed
+        ratio = S.metrics(f(Xq), *rot.predict(Xq))["rmse"] / S.metrics(
+            f(Xq), *plain.predict(Xq))["rmse"]
+        assert ratio < 0.8, (seed, ratio)
+        ratios.append(ratio)
+    assert float(np.median(ratios)) < 0.7, ratios
+    back = S.load(rot.save(tmp_path / "rot.npz"), box=box)
+    assert np.allclose(back.predict(Xq[:50])[0], rot.predict(Xq[:50])[0], rtol=0, atol=1e-12)
+    with pytest.raises(S.SurrogateError, match="rotate = 'pca'"):
+        S.GradientGP(box, target="y", rotate="pca")
 
 
 def test_gp_leave_one_out_residuals_equal_refits_without_each_row():

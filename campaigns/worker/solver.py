@@ -125,8 +125,8 @@ class _Solver:
 
         torch.set_num_threads(1)
         folder, spec = self.folder, self.spec
-        folder.check_writable()
         folder.retry = self.retry
+        self.retry(folder.check_writable, "checking that the folder is writable")
         folder.defer_uploads = True  # uploaded by the reporting thread, before the report
         from concurrent.futures import ThreadPoolExecutor
 
