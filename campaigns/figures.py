@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["tire_curves_png", "simulation_png", "track_png", "solution_pngs"]
+__all__ = ["tire_curves_png", "simulation_png", "track_png", "solution_pngs", "pareto_png",
+           "convergence_png", "partial_dependence_png"]
 
 
 def tire_curves_png(tire, path: Path, *, vx: float = 20.0) -> Path:
@@ -192,6 +193,55 @@ def pareto_png(frame, front, path: Path, *, energy: str = "energy_per_lap_mj",
     ax.set(xlabel="energy per lap [MJ]", ylabel="lap time [s]",
            title="lap time against energy per lap")
     ax.legend()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def convergence_png(runs, path: Path, *, refinement: tuple[int, float] | None = None) -> Path:
+    """Best feasible lap against solves for each ``(label, frame)`` in ``runs`` (sampled
+    solves in trial order), and the final refinement as a star at ``(solves, lap)``: the best
+    lap the campaign reports, after the solves."""
+    from .table import TARGET
+
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    for label, fr in runs:
+        fr = fr[(fr["proposal"] != "refine") & fr["outcome"].isin(
+            ["solved", "infeasible", "failed"])].sort_values("trial")
+        best_so_far = fr[TARGET].where(fr["feasible"]).cummin().to_numpy()
+        ax.plot(np.arange(1, len(best_so_far) + 1), best_so_far, marker=".", label=label)
+    if refinement is not None:
+        ax.plot([refinement[0]], [refinement[1]], marker="*", markersize=12, linestyle="none",
+                label="final refinement (design free)")
+    ax.set(xlabel="solves", ylabel="best feasible lap time [s]", title="convergence")
+    ax.legend()
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def partial_dependence_png(model, names: list[str], units: dict, path: Path) -> Path:
+    """The surrogate's lap time against each of ``names``, averaged over 256 seeded random
+    points of the rest of the box (partial dependence)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 3.5), squeeze=False,
+                             constrained_layout=True)
+    base = np.random.default_rng(0).random((256, model.box.dim))
+    grid = np.linspace(0, 1, 25)
+    for ax, n in zip(axes[0], names, strict=True):
+        j = model.box.names.index(n)
+        means = []
+        for g in grid:
+            U = base.copy()
+            U[:, j] = g
+            means.append(model.predict_unit(U)[0].mean())
+        x = model.box.from_unit(np.tile(grid[:, None], (1, model.box.dim)))[:, j]
+        ax.plot(x, means)
+        ax.set(xlabel=f"{n} [{units.get(n, '')}]", ylabel="lap time [s]")
+    fig.suptitle("partial dependence (surrogate, averaged over the box)")
+    path = Path(path)
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

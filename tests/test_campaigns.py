@@ -532,3 +532,35 @@ def test_one_best_lap_everywhere_the_refinement_included_and_marked(tmp_path):
     # is stated beside R2 (13 rows: the best quarter is 4 of them)
     assert "At a bound of the design box: cpsr." in page
     assert "Near the optimum, where a design choice is made" in page
+    # the summary comes first and says it all in four lines: the best lap (no preset solved
+    # here, so no gain), the bound, the surrogate's trust near the optimum, what matters
+    top = page[page.index('<div class="summary">'):page.index("<h2>Provenance")]
+    items = top.split("<li>")[1:]
+    assert items[0].startswith(f"Best lap {v:.3f} s: trial 12 (refine")
+    assert items[1].startswith("At a bound of the box: cpsr")
+    assert items[2].startswith("The surrogate&#39;s error near the optimum is")
+    assert items[3].startswith("The variables that matter: gear_ratio")
+
+
+def test_the_report_escapes_what_the_user_wrote_and_says_when_no_surrogate_was_trained(
+        tmp_path):
+    """The page is rendered by an autoescaping template: a description holding HTML appears
+    as text (a test that fails when the template or a section passes user text through as
+    markup). The report trains nothing: without the campaign's surrogates it says so at the
+    top, and shows no Sobol indices or partial dependence."""
+    from specs import campaign_spec
+
+    from campaigns.report import write_report
+
+    text = campaign_spec("esc", solves=12, evaluator={"time_limit_s": 300}, seed=1, n_startup=3,
+                         description="<script>alert(1)</script> & <b>bold</b>")
+    spec = load_spec(write(tmp_path, text))
+    folder = CampaignFolder.create_or_open(spec, tmp_path / "esc")
+    study = optuna.load_study(study_name="esc", storage=folder.storage())
+    _add_analytic_trials(study, distributions_of(spec), 12, seed=2)
+    page = write_report(folder.root, solve_preset=False).read_text()
+    assert "<script>" not in page and "<b>bold</b>" not in page
+    assert "&lt;script&gt;alert(1)&lt;/script&gt; &amp; &lt;b&gt;bold&lt;/b&gt;" in page
+    assert "<b>Surrogate not usable:</b> no surrogate was trained for this campaign" in page
+    assert "Sobol indices (SALib" not in page and "partial_dependence.png" not in page
+    assert not (folder.root / "surrogates" / "lap_time.npz").exists()
