@@ -78,6 +78,13 @@ from fullmodel.errors import close_matches_hint
 
 from .errors import CampaignError
 
+
+def _laptime_default() -> float:
+    """The evaluator's own control-rate weight (one definition, in fullmodel.laptime)."""
+    from fullmodel.laptime import CONTROL_RATE_WEIGHT
+
+    return CONTROL_RATE_WEIGHT
+
 __all__ = ["CampaignSpec", "DesignRange", "load_spec", "preset_specs", "PRESET_DIR", "ENERGY_AXIS"]
 
 # the energy budget per lap [MJ] as a design axis: not a vehicle parameter but a bound of the
@@ -86,20 +93,6 @@ ENERGY_AXIS = "energy_budget_mj"
 
 PRESET_DIR = Path(__file__).with_name("presets")
 
-_TOP = {"name", "description", "workers", "vehicle", "track", "design", "budget", "evaluator",
-        "sampler", "surrogate", "refine", "storage", "grid"}
-_SECTIONS = {
-    "vehicle": {"preset", "file", "fixed"},
-    "track": {"name", "file"},
-    "budget": {"solves", "hours"},
-    "evaluator": {"spacing", "scheme", "tol", "time_limit_s", "coarse_to_fine", "max_iter",
-                  "lease_s", "warm_start", "reaction_torque", "brakes", "control_rate_weight",
-                  "energy_per_lap_mj"},
-    "sampler": {"name", "seed", "n_startup", "grid_mode", "fidelities"},
-    "surrogate": {"n_members", "hidden", "n_layers", "weight_decay"},
-    "refine": {"top"},
-    "storage": {"url", "outage_s"},
-}
 SAMPLERS = ("surrogate", "gp", "tpe", "random", "grid")
 FIDELITIES = ("qss", "coarse", "full")
 
@@ -157,7 +150,7 @@ class CampaignSpec:
     warm_start: bool = True
     reaction_torque: str = "physical"
     brakes: str = "physical"
-    control_rate_weight: float = 5e-3  # fullmodel.laptime.CONTROL_RATE_WEIGHT
+    control_rate_weight: float = field(default_factory=lambda: _laptime_default())
     sampler: str = "surrogate"
     seed: int = 0
     n_startup: int = 10
@@ -295,12 +288,119 @@ def _design_range(path, name, spec) -> DesignRange:
     return DesignRange(name, low, high, scale)
 
 
-def load_spec(path, base=None) -> CampaignSpec:
-    """Read and validate a campaign TOML file; every error names the field.
+# -- the scalar fields, each declared once: where it is in the file, what it must be ------------
+def _number(kind=float, positive: bool = False, minimum=None):
+    return lambda path, where, v: _num(path, where, v, kind=kind, positive=positive,
+                                       minimum=minimum)
 
-    Relative vehicle and track files are resolved against ``base`` (default: the spec's own
-    folder); a campaign folder keeps a copy of the spec and loads it with the original folder
-    as ``base``."""
+
+def _boolean(path, where, value):
+    if not isinstance(value, bool):
+        raise _err(path, where, f"expected true or false, got {value!r}")
+    return value
+
+
+def _string(path, where, value):
+    if not isinstance(value, str):
+        raise _err(path, where, f"expected a string, got {value!r}")
+    return value
+
+
+def _one_of(choices):
+    """A check against ``choices()`` (a callable: the fullmodel names are imported on use)."""
+    def check(path, where, value):
+        allowed = list(choices())
+        if value not in allowed:
+            raise _err(path, where, f"expected one of {allowed}, got {value!r}")
+        return value
+    return check
+
+
+def _schemes():
+    from fullmodel.laptime import SCHEMES
+
+    return SCHEMES
+
+
+def _reaction_torques():
+    from fullmodel.forces import REACTION_TORQUE
+
+    return REACTION_TORQUE
+
+
+def _brake_models():
+    from fullmodel.brakes import BRAKE_MODELS
+
+    return BRAKE_MODELS
+
+
+@dataclass(frozen=True)
+class Option:
+    """A scalar field: its table (None: the top level), key, check, and the
+    :class:`CampaignSpec` attribute it fills (default: the key), whose default it takes."""
+
+    section: str | None
+    key: str
+    check: object
+    attr: str | None = None
+
+
+OPTIONS = (
+    Option(None, "workers", _number(int, minimum=1)),
+    Option(None, "description", lambda path, where, v: str(v)),
+    Option("evaluator", "spacing", _number(positive=True)),
+    Option("evaluator", "scheme", _one_of(_schemes)),
+    Option("evaluator", "tol", _number(positive=True)),
+    Option("evaluator", "time_limit_s", _number(positive=True)),
+    Option("evaluator", "max_iter", _number(int, minimum=1)),
+    Option("evaluator", "coarse_to_fine", _boolean),
+    Option("evaluator", "warm_start", _boolean),
+    Option("evaluator", "reaction_torque", _one_of(_reaction_torques)),
+    Option("evaluator", "brakes", _one_of(_brake_models)),
+    Option("evaluator", "control_rate_weight", _number(minimum=0.0)),
+    Option("evaluator", "lease_s", _number(minimum=2.0)),
+    Option("sampler", "seed", _number(int, minimum=0)),
+    Option("sampler", "n_startup", _number(int, minimum=2)),
+    Option("refine", "top", _number(int, minimum=0), "refine_top"),
+    Option("storage", "url", _string, "storage_url"),
+    Option("storage", "outage_s", _number(positive=True)),
+)
+#: the fields read by their own functions below (tables, choices that depend on each other)
+_STRUCTURED = {
+    None: {"name", "vehicle", "track", "design", "budget", "evaluator", "sampler",
+           "surrogate", "refine", "storage", "grid"},
+    "vehicle": {"preset", "file", "fixed"}, "track": {"name", "file"},
+    "budget": {"solves", "hours"}, "evaluator": {"energy_per_lap_mj"},
+    "sampler": {"name", "grid_mode", "fidelities"},
+    "surrogate": {"n_members", "hidden", "n_layers", "weight_decay"}, "refine": set(),
+    "storage": set(),
+}
+_SURROGATE_INTS = ("n_members", "hidden", "n_layers")
+
+
+def _allowed(section: str | None) -> set:
+    return _STRUCTURED[section] | {o.key for o in OPTIONS if o.section == section}
+
+
+def _options(path, data: dict) -> dict:
+    """The scalar fields as :class:`CampaignSpec` keyword arguments (defaults: the class's)."""
+    from dataclasses import MISSING, fields
+
+    defaults = {f.name: f.default if f.default is not MISSING else f.default_factory()
+                for f in fields(CampaignSpec) if f.default is not MISSING
+                or f.default_factory is not MISSING}
+    out = {}
+    for opt in OPTIONS:
+        attr = opt.attr or opt.key
+        table = data if opt.section is None else data.get(opt.section, {})
+        where = opt.key if opt.section is None else f"{opt.section}.{opt.key}"
+        out[attr] = opt.check(path, where, table[opt.key]) if opt.key in table else \
+            defaults[attr]
+    return out
+
+
+def _read(path) -> dict:
+    """The TOML file's tables, every key known (one-line errors that name the field)."""
     path = Path(path)
     if not path.is_file():
         raise CampaignError(f"campaign spec {str(path)!r} does not exist")
@@ -308,47 +408,58 @@ def load_spec(path, base=None) -> CampaignSpec:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise CampaignError(f"{path}: not valid TOML ({exc})") from None
-    _check_keys(path, "top level", data, _TOP)
-    for sec, allowed in _SECTIONS.items():
-        if sec in data:
+    _check_keys(path, "top level", data, _allowed(None))
+    for sec in [*_STRUCTURED, "design", "grid"]:  # design and grid: catalogue names as keys
+        if sec is not None and sec in data:
             if not isinstance(data[sec], dict):
                 raise _err(path, sec, f"expected a table [{sec}], got {data[sec]!r}")
-            _check_keys(path, f"[{sec}]", data[sec], allowed)
+            if sec in _STRUCTURED:
+                _check_keys(path, f"[{sec}]", data[sec], _allowed(sec))
     name = data.get("name")
     if not isinstance(name, str) or not name.strip() or any(c in name for c in "/\\"):
         raise _err(path, "name", f"expected a non-empty name without slashes, got {name!r}")
-    base = Path(base) if base is not None else path.parent
+    return data
 
+
+def _local_file(path, base: Path, where: str, name: str) -> str:
+    resolved = (base / name).resolve()
+    if not resolved.is_file():
+        raise _err(path, where, f"{str(resolved)!r} does not exist")
+    return str(resolved)
+
+
+def _unknown_names(path, where: str, names) -> None:
+    from fullmodel.vehicle import CATALOGUE
+
+    for k in names:
+        if k not in CATALOGUE:
+            raise _err(path, f"{where}.{k}",
+                       f"unknown design variable; {close_matches_hint(k, CATALOGUE)}")
+
+
+def _vehicle(path, data: dict, base: Path) -> dict:
     veh = data.get("vehicle", {})
     preset, vfile = veh.get("preset"), veh.get("file")
     if preset and vfile:
         raise _err(path, "[vehicle]", "give either preset or file, not both")
     if vfile:
-        vpath = (base / vfile).resolve()
-        if not vpath.is_file():
-            raise _err(path, "vehicle.file", f"{str(vpath)!r} does not exist")
-        vfile = str(vpath)
+        vfile = _local_file(path, base, "vehicle.file", vfile)
     elif not preset:
         preset = "yu2018-f3-electric"
     fixed = veh.get("fixed", {})
     if not isinstance(fixed, dict):
         raise _err(path, "vehicle.fixed", f"expected a table of name = value, got {fixed!r}")
-    from fullmodel.vehicle import CATALOGUE
+    _unknown_names(path, "vehicle.fixed", fixed)
+    return {"vehicle_preset": preset, "vehicle_file": vfile, "fixed": dict(fixed)}
 
-    for k in fixed:
-        if k not in CATALOGUE:
-            raise _err(path, f"vehicle.fixed.{k}",
-                       f"unknown design variable; {close_matches_hint(k, CATALOGUE)}")
 
+def _track(path, data: dict, base: Path) -> dict:
     trk = data.get("track", {})
     tname, tfile = trk.get("name"), trk.get("file")
     if tname and tfile:
         raise _err(path, "[track]", "give either name or file, not both")
     if tfile:
-        tpath = (base / tfile).resolve()
-        if not tpath.is_file():
-            raise _err(path, "track.file", f"{str(tpath)!r} does not exist")
-        tfile = str(tpath)
+        tfile = _local_file(path, base, "track.file", tfile)
     elif not tname:
         raise _err(path, "[track]", "expected name = <built-in track> or file = <csv>")
     else:
@@ -358,119 +469,94 @@ def load_spec(path, base=None) -> CampaignSpec:
             load_track(tname)
         except Exception as exc:  # noqa: BLE001 - reported as a spec error
             raise _err(path, "track.name", str(exc)) from None
+    return {"track_name": tname, "track_file": tfile}
 
-    sampler = data.get("sampler", {}).get("name", "surrogate")
-    if sampler not in SAMPLERS:
-        raise _err(path, "sampler.name", f"expected one of {SAMPLERS}, got {sampler!r}")
-    design_tbl = data.get("design", {})
-    if not isinstance(design_tbl, dict):
-        raise _err(path, "design", f"expected a table [design], got {design_tbl!r}")
-    design = tuple(_design_range(path, n, s) for n, s in design_tbl.items())
-    _check_powertrain(path, vfile or preset, "vehicle.file" if vfile else "vehicle.preset",
-                      [("design", d.name) for d in design] + [("vehicle.fixed", k) for k in fixed])
+
+def _grid(path, data: dict, sampler: str) -> tuple[dict, str]:
+    """``[grid]`` and ``[sampler] grid_mode`` (checked for the grid sampler)."""
     grid = data.get("grid", {})
-    if sampler == "grid":
-        if not grid:
-            raise _err(path, "[grid]", "sampler 'grid' needs a [grid] table of name = [values]")
-        for k, vals in grid.items():
-            if k not in CATALOGUE:
-                raise _err(path, f"grid.{k}",
-                           f"unknown design variable; {close_matches_hint(k, CATALOGUE)}")
-            if not isinstance(vals, list) or not vals:
-                raise _err(path, f"grid.{k}", f"expected a non-empty list, got {vals!r}")
-        mode = data.get("sampler", {}).get("grid_mode", "product")
-        if mode not in ("product", "zip"):
-            raise _err(path, "sampler.grid_mode", f"expected 'product' or 'zip', got {mode!r}")
-        if mode == "zip" and len({len(v) for v in grid.values()}) > 1:
-            raise _err(path, "[grid]", "grid_mode 'zip' needs lists of equal length, got "
-                       + ", ".join(f"{k}: {len(v)}" for k, v in grid.items()))
-    elif not design:
-        raise _err(path, "[design]", "expected at least one design variable with its bounds")
-    overlap = set(fixed) & ({d.name for d in design} | set(grid))
-    if overlap:
-        raise _err(path, "vehicle.fixed", f"{sorted(overlap)} are also design variables")
+    mode = data.get("sampler", {}).get("grid_mode", "product")
+    if sampler != "grid":
+        return grid, mode
+    if not grid:
+        raise _err(path, "[grid]", "sampler 'grid' needs a [grid] table of name = [values]")
+    _unknown_names(path, "grid", grid)
+    for k, vals in grid.items():
+        if not isinstance(vals, list) or not vals:
+            raise _err(path, f"grid.{k}", f"expected a non-empty list, got {vals!r}")
+    if mode not in ("product", "zip"):
+        raise _err(path, "sampler.grid_mode", f"expected 'product' or 'zip', got {mode!r}")
+    if mode == "zip" and len({len(v) for v in grid.values()}) > 1:
+        raise _err(path, "[grid]", "grid_mode 'zip' needs lists of equal length, got "
+                   + ", ".join(f"{k}: {len(v)}" for k, v in grid.items()))
+    return grid, mode
 
+
+def _budget(path, data: dict, sampler: str, grid: dict, mode: str) -> dict:
     bud = data.get("budget", {})
-    solves = bud.get("solves")
-    hours = bud.get("hours")
+    solves, hours = bud.get("solves"), bud.get("hours")
     if solves is not None:
         solves = _num(path, "budget.solves", solves, kind=int, minimum=1)
     if hours is not None:
         hours = _num(path, "budget.hours", hours, positive=True)
-    grid_mode = data.get("sampler", {}).get("grid_mode", "product")
     if sampler == "grid" and solves is None:
-        solves = (len(next(iter(grid.values()))) if grid_mode == "zip"
+        solves = (len(next(iter(grid.values()))) if mode == "zip"
                   else len(list(itertools.product(*grid.values()))))
     if solves is None and hours is None:
         raise _err(path, "[budget]", "expected solves = N and/or hours = H")
+    return {"solves": solves, "hours": hours}
 
-    ev = data.get("evaluator", {})
-    from fullmodel.laptime import SCHEMES
 
-    scheme = ev.get("scheme", "hermite-simpson")
-    if scheme not in SCHEMES:
-        raise _err(path, "evaluator.scheme", f"expected one of {list(SCHEMES)}, got {scheme!r}")
-    smp = data.get("sampler", {})
-    sur = data.get("surrogate", {})
-    for k, v in sur.items():
-        _num(path, f"surrogate.{k}", v, positive=True)
-    workers = _num(path, "workers", data.get("workers", 1), kind=int, minimum=1)
-    url = data.get("storage", {}).get("url", "")
-    if not isinstance(url, str):
-        raise _err(path, "storage.url", f"expected a string, got {url!r}")
-    warm = ev.get("warm_start", True)
-    if not isinstance(warm, bool):
-        raise _err(path, "evaluator.warm_start", f"expected true or false, got {warm!r}")
-    coarse = ev.get("coarse_to_fine", False)
-    if not isinstance(coarse, bool):
-        raise _err(path, "evaluator.coarse_to_fine", f"expected true or false, got {coarse!r}")
-    from fullmodel.brakes import BRAKE_MODELS
-    from fullmodel.forces import REACTION_TORQUE
-    from fullmodel.laptime import CONTROL_RATE_WEIGHT
-
-    fidelities = _fidelities(path, smp.get("fidelities", ["full"]), sampler, design)
-    energy = ev.get("energy_per_lap_mj")
+def _energy(path, data: dict, design, fidelities) -> float | None:
+    """``[evaluator] energy_per_lap_mj``, or None; not with an energy design axis."""
+    energy = data.get("evaluator", {}).get("energy_per_lap_mj")
+    axis = any(d.name == ENERGY_AXIS for d in design)
     if energy is not None:
         energy = _num(path, "evaluator.energy_per_lap_mj", energy, positive=True)
-        if any(d.name == ENERGY_AXIS for d in design):
+        if axis:
             raise _err(path, "evaluator.energy_per_lap_mj", "the energy budget is also a design "
                        "axis ([design] energy_budget_mj); give one of the two")
-    if any(d.name == ENERGY_AXIS for d in design) and fidelities != ("full",):
+    if axis and fidelities != ("full",):
         raise _err(path, "sampler.fidelities", "an energy axis needs fidelities = ['full'] "
                    "(the cheap fidelities know no energy bound)")
-    model_choices = {}
-    for key, choices in (("reaction_torque", REACTION_TORQUE), ("brakes", BRAKE_MODELS)):
-        value = ev.get(key, choices[0])
-        if value not in choices:
-            raise _err(path, f"evaluator.{key}", f"expected one of {list(choices)}, got {value!r}")
-        model_choices[key] = value
+    return energy
+
+
+def load_spec(path, base=None) -> CampaignSpec:
+    """Read and validate a campaign TOML file; every error names the field.
+
+    Relative vehicle and track files are resolved against ``base`` (default: the spec's own
+    folder); a campaign folder keeps a copy of the spec and loads it with the original folder
+    as ``base``."""
+    path = Path(path)
+    data = _read(path)
+    base = Path(base) if base is not None else path.parent
+    vehicle, track = _vehicle(path, data, base), _track(path, data, base)
+    sampler = data.get("sampler", {}).get("name", "surrogate")
+    if sampler not in SAMPLERS:
+        raise _err(path, "sampler.name", f"expected one of {SAMPLERS}, got {sampler!r}")
+    design = tuple(_design_range(path, n, s) for n, s in data.get("design", {}).items())
+    ref = vehicle["vehicle_file"] or vehicle["vehicle_preset"]
+    _check_powertrain(path, ref, "vehicle.file" if vehicle["vehicle_file"] else
+                      "vehicle.preset", [("design", d.name) for d in design]
+                      + [("vehicle.fixed", k) for k in vehicle["fixed"]])
+    grid, grid_mode = _grid(path, data, sampler)
+    if sampler != "grid" and not design:
+        raise _err(path, "[design]", "expected at least one design variable with its bounds")
+    overlap = set(vehicle["fixed"]) & ({d.name for d in design} | set(grid))
+    if overlap:
+        raise _err(path, "vehicle.fixed", f"{sorted(overlap)} are also design variables")
+    budget = _budget(path, data, sampler, grid, grid_mode)
+    sur = data.get("surrogate", {})
+    surrogate = {k: (int if k in _SURROGATE_INTS else float)(
+        _num(path, f"surrogate.{k}", v, positive=True)) for k, v in sur.items()}
+    fidelities = _fidelities(path, data.get("sampler", {}).get("fidelities", ["full"]),
+                             sampler, design)
     return CampaignSpec(
-        name=name.strip(), path=str(path.resolve()), vehicle_preset=preset, vehicle_file=vfile,
-        fixed=dict(fixed), track_name=tname, track_file=tfile, design=design,
-        solves=solves, hours=hours,
-        spacing=_num(path, "evaluator.spacing", ev.get("spacing", 20.0), positive=True),
-        scheme=scheme, tol=_num(path, "evaluator.tol", ev.get("tol", 1e-6), positive=True),
-        time_limit_s=_num(path, "evaluator.time_limit_s", ev.get("time_limit_s", 600.0),
-                          positive=True),
-        max_iter=_num(path, "evaluator.max_iter", ev.get("max_iter", 1500), kind=int, minimum=1),
-        coarse_to_fine=coarse, warm_start=warm, **model_choices,
-        control_rate_weight=_num(path, "evaluator.control_rate_weight",
-                                 ev.get("control_rate_weight", CONTROL_RATE_WEIGHT), minimum=0.0),
-        lease_s=_num(path, "evaluator.lease_s", ev.get("lease_s", 60.0), minimum=2.0),
-        sampler=sampler,
-        seed=_num(path, "sampler.seed", smp.get("seed", 0), kind=int, minimum=0),
-        n_startup=_num(path, "sampler.n_startup", smp.get("n_startup", 10), kind=int, minimum=2),
-        surrogate={k: (int(v) if k in ("n_members", "hidden", "n_layers") else float(v))
-                   for k, v in sur.items()},
-        refine_top=_num(path, "refine.top", data.get("refine", {}).get("top", 1), kind=int,
-                        minimum=0),
-        storage_url=url, workers=workers,
-        outage_s=_num(path, "storage.outage_s", data.get("storage", {}).get("outage_s", 600.0),
-                      positive=True), grid={k: list(v) for k, v in grid.items()},
-        grid_mode=grid_mode,
-        description=str(data.get("description", "")), fidelities=fidelities,
-        energy_per_lap_mj=energy,
-    )
+        name=data["name"].strip(), path=str(path.resolve()), **vehicle, **track, design=design,
+        **budget, **_options(path, data), sampler=sampler, surrogate=surrogate,
+        grid={k: list(v) for k, v in grid.items()}, grid_mode=grid_mode, fidelities=fidelities,
+        energy_per_lap_mj=_energy(path, data, design, fidelities))
 
 
 def _fidelities(path, value, sampler: str, design) -> tuple:
