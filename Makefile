@@ -31,6 +31,8 @@ test-slow: venv
 # CHICANE_TEST_PG_URL is unset, or skips with the reason)
 test-faults: venv
 	$(BIN)/python -m pytest -q -m faults
+	$(BIN)/python bench/soak.py --mode full-disk --storage journal --out "$$(mktemp -d)"
+	$(BIN)/python bench/soak.py --mode full-disk --storage postgresql --out "$$(mktemp -d)"
 
 # chaos soak: 4 workers on a throwaway PostgreSQL under kills, database restarts, a full disk
 # and a corrupted result, then an audit of every record (bench/soak.py; SOAK_MINUTES of chaos)

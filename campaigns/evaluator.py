@@ -60,7 +60,6 @@ class LapTimeEvaluator:
         self._problems: dict[tuple, object] = {}
         self.build_times: list[float] = []
         self.stats = {"warm": 0, "cold": 0, "corrupt": 0}
-        self.last_save_s = 0.0
         self._bad: set[str] = set()  # stems found corrupted: never a warm start again
         self._trial: tuple = (None, 0.0, [])  # the trial being solved: key, start, IPOPT runs
 
@@ -144,7 +143,7 @@ class LapTimeEvaluator:
 
     # -- evaluation ----------------------------------------------------------------------------
     def solve(self, params: dict, *, attempt: int = 0, stem=None, trial=None,
-              attrs: dict | None = None):
+              attrs: dict | None = None, timing: dict | None = None):
         """Solve one design; returns ``(lap_time, gradient)`` or raises an outcome.
 
         ``attempt`` 0 starts from the nearest stored solve (primal-dual when near, else its
@@ -157,7 +156,8 @@ class LapTimeEvaluator:
         Solver statistics, every IPOPT run of both attempts (``ipopt_attempts``, each with
         its ``layer``: the loop's attempt) and the artifact's name and checksum go to
         ``trial``'s user attributes, or into ``attrs`` (the campaign worker writes them with the
-        outcome, in one retried step); the stored solve carries the runs too."""
+        outcome, in one retried step); the stored solve carries the runs too. ``timing``: the
+        seconds spent storing the solve are added to its ``save_s``."""
         structural, design, budget = self.split(params)
         problem = self.problem_for(structural)
         key = stem if stem is not None else id(params)
@@ -187,11 +187,11 @@ class LapTimeEvaluator:
         extra = {"structural": structural, "spacing": self.spec.spacing, "attempt": attempt,
                  "warm_started": warm is not None, "trial_attempts": list(history)}
         out = {}
-        self.last_save_s = 0.0
         if stem is not None and self.folder is not None:
             t0 = time.perf_counter()
             js = self.folder.save_solve(stem, result, extra)
-            self.last_save_s = time.perf_counter() - t0
+            if timing is not None:
+                timing["save_s"] = timing.get("save_s", 0.0) + time.perf_counter() - t0
             out["artifact"] = str(js.relative_to(self.folder.root))
             out["artifact_sha256"] = self.folder.last_sha256
         out.update(status=result.status, iterations=result.iterations,

@@ -65,9 +65,14 @@ class CorruptArtifact(CampaignError):  # noqa: N818 - reads as the condition it 
 
 
 class CampaignFolder:
-    def __init__(self, root: Path, identity: dict):
+    def __init__(self, root: Path, identity: dict, *, retry=None, defer_uploads: bool = False):
+        """``retry``: ``(fn, what) -> fn()`` through outages (default :func:`storage.retrying`
+        within the spec's ``outage_s``; a worker passes its own, which also tells its
+        supervisor it is waiting, not hung); ``defer_uploads``: a database store's uploads
+        are left to the caller (:meth:`take_uploads`) instead of made in :meth:`save_solve`."""
         self.root = Path(root)
         self.identity = identity
+        self._retry = retry
         base = identity.get("spec_base") or (
             str(Path(identity["spec_source"]).parent) if identity.get("spec_source") else None)
         if base is not None and not Path(base).is_dir():
@@ -75,7 +80,7 @@ class CampaignFolder:
         self.spec: CampaignSpec = load_spec(self.root / "spec.toml", base=base)
         self._store = None
         self._storage = None
-        self.defer_uploads = False
+        self.defer_uploads = bool(defer_uploads)
         self._uploads: list = []
 
     # -- creation and identity -----------------------------------------------------------------
@@ -202,7 +207,10 @@ class CampaignFolder:
         return folder
 
     @classmethod
-    def open(cls, root) -> CampaignFolder:
+    def open(cls, root, *, storage_url: str | None = None, retry=None,
+             defer_uploads: bool = False) -> CampaignFolder:
+        """The campaign folder at ``root`` (its storage: ``storage_url`` when given, else the
+        one it was created with); ``retry`` and ``defer_uploads`` as for the constructor."""
         root = Path(root)
         ident = root / IDENTITY
         if not ident.is_file():
@@ -211,7 +219,9 @@ class CampaignFolder:
             identity = json.loads(ident.read_text())
         except json.JSONDecodeError as exc:
             raise CampaignError(f"{ident}: not valid JSON ({exc})") from None
-        return cls(root, identity)
+        if storage_url:
+            identity = dict(identity, storage_url=storage_url)
+        return cls(root, identity, retry=retry, defer_uploads=defer_uploads)
 
     # -- storage -------------------------------------------------------------------------------
     @property
@@ -229,8 +239,10 @@ class CampaignFolder:
         return self._storage
 
     def retry(self, fn, what: str):
-        """``fn()`` through storage outages for up to the spec's ``outage_s`` (a worker
-        replaces this to tell its supervisor it is waiting, not hung)."""
+        """``fn()`` through storage outages and a full disk: the ``retry`` given to the
+        constructor, else for up to the spec's ``outage_s``."""
+        if self._retry is not None:
+            return self._retry(fn, what)
         from .storage import retrying
 
         return retrying(fn, what=what, url=self.storage_url, budget_s=self.spec.outage_s)

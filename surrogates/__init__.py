@@ -1,49 +1,30 @@
 """chicane.surrogates: learned models of solve results over a design box.
 
-Knows nothing of vehicles: it learns from a table (a pandas DataFrame with one column per design
-variable and outcome columns) and a :class:`DesignBox`. The default model is a torch deep
-ensemble (:class:`DeepEnsemble`), trained on values and, when the table has them, gradients;
-:class:`FeasibilityClassifier` gives the probability that a design solves and is feasible;
-scikit-learn baselines share the interface; :func:`cross_validate` scores any of them.
-:mod:`surrogates.lite` answers queries of an exported ensemble with numpy alone (no torch
-import: a command-line what-if in a fraction of a second). Names load on first use (PEP 562).
+Knows nothing of vehicles: it learns from a table (a pandas DataFrame with one column per
+design variable and outcome columns) and a :class:`DesignBox`. The default model is a torch
+deep ensemble (:class:`DeepEnsemble`), trained on values and, when the table has them,
+gradients; :class:`FeasibilityClassifier` gives the probability that a design solves and is
+feasible; scikit-learn baselines share the interface; :func:`cross_validate` scores any of
+them. :mod:`surrogates.lite` answers queries of an exported ensemble with numpy alone (no torch
+import: a command-line what-if in a fraction of a second). Names load on first use
+(``lazy_loader.attach``, PEP 562).
 """
 
 from __future__ import annotations
 
-import importlib
+import lazy_loader
 
-_EXPORTS = {
-    "Surrogate": "surrogates.base",
-    "one_torch_thread": "surrogates.base",
-    "GaussianProcessSurrogate": "surrogates.baselines",
-    "GradientBoostingSurrogate": "surrogates.baselines",
-    "DesignBox": "surrogates.box",
-    "SurrogateError": "surrogates.box",
-    "Variable": "surrogates.box",
-    "DeepEnsemble": "surrogates.ensemble",
-    "FeasibilityClassifier": "surrogates.ensemble",
-    "load": "surrogates.io",
-    "registry": "surrogates.io",
-    "gradient_column": "surrogates.table",
-    "CVReport": "surrogates.validation",
-    "cross_validate": "surrogates.validation",
-    "metrics": "surrogates.validation",
-    "LiteModel": "surrogates.lite",
-    "GradientGP": "surrogates.gek",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'surrogates' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__, __all__ = lazy_loader.attach(
+    __name__,
+    submod_attrs={
+        "base": ["Surrogate", "one_torch_thread"],
+        "baselines": ["GaussianProcessSurrogate", "GradientBoostingSurrogate"],
+        "box": ["DesignBox", "SurrogateError", "Variable"],
+        "ensemble": ["DeepEnsemble", "FeasibilityClassifier"],
+        "io": ["load", "registry"],
+        "table": ["gradient_column"],
+        "validation": ["CVReport", "cross_validate", "metrics"],
+        "lite": ["LiteModel"],
+        "gek": ["GradientGP"],
+    },
+)

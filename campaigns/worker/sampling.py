@@ -33,16 +33,16 @@ def distributions_of(spec) -> dict:
 class TimedSampler(optuna.samplers.BaseSampler):
     """Delegates to a sampler and adds up the time spent in it (for the per-trial ledger).
 
-    ``on_created``, when set, is called (once, then cleared, with the new frozen trial) as
-    soon as Optuna has created the trial in the storage and before it samples: Optuna calls
-    ``before_trial`` right after ``create_new_trial`` (or after it popped a queued trial), and
-    samples lazily after that. The budget gate releases its lock there.
+    ``on_created`` (optional) is called with each new frozen trial as soon as Optuna has
+    created it in the storage and before it samples: Optuna calls ``before_trial`` right after
+    ``create_new_trial`` (or after it popped a queued trial), and samples lazily after that.
+    The campaign worker releases its budget gate there.
     """
 
-    def __init__(self, inner):
+    def __init__(self, inner, *, on_created=None):
         self.inner = inner
         self.seconds = 0.0
-        self.on_created = None
+        self.on_created = on_created
 
     def _timed(self, fn, *args):
         t0 = time.perf_counter()
@@ -61,9 +61,8 @@ class TimedSampler(optuna.samplers.BaseSampler):
         return self._timed(self.inner.sample_independent, study, trial, name, dist)
 
     def before_trial(self, study, trial):
-        hook, self.on_created = self.on_created, None
-        if hook is not None:
-            hook(trial)
+        if self.on_created is not None:
+            self.on_created(trial)
         return self._timed(self.inner.before_trial, study, trial)
 
     def after_trial(self, study, trial, state, values):

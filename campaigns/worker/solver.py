@@ -86,9 +86,10 @@ class _Solver:
     def __init__(self, root, storage_url, max_solves):
         from ..folder import CampaignFolder
 
-        self.folder = CampaignFolder.open(root)
-        if storage_url:  # opened (with retries) in run()
-            self.folder.identity = dict(self.folder.identity, storage_url=storage_url)
+        # the storage is opened (with retries) in run(); the database uploads are made by the
+        # reporting thread, before the report
+        self.folder = CampaignFolder.open(root, storage_url=storage_url or None,
+                                          retry=self.retry, defer_uploads=True)
         self.spec = self.folder.spec
         self.url = self.folder.storage_url
         self.outage_s = self.spec.outage_s
@@ -101,6 +102,7 @@ class _Solver:
         self.fault = os.environ.get("CHICANE_FAULT", "")
         self.claim_delay_s = float(os.environ.get("CHICANE_CLAIM_DELAY_S") or 0.0)
         self._asking = None  # the trial of an ask in progress (failed if its reply is lost)
+        self._gate_held = False  # the budget gate, held by an ask until its trial exists
         self.ledger = self.folder.root / "logs" / f"ledger-{host_name()}-{os.getpid()}.jsonl"
 
     def retry(self, fn, what):
@@ -117,52 +119,17 @@ class _Solver:
         return out
 
     def run(self) -> int:
-        import torch
-
-        from explore import run_objective
-
-        from ..evaluator import LapTimeEvaluator
-
-        torch.set_num_threads(1)
-        folder, spec = self.folder, self.spec
-        folder.retry = self.retry
-        self.retry(folder.check_writable, "checking that the folder is writable")
-        folder.defer_uploads = True  # uploaded by the reporting thread, before the report
-        from concurrent.futures import ThreadPoolExecutor
-
-        self._reporter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="report")
-        self._pending = None
-        self._deferred = None
-        storage = self.retry(lambda: folder.storage(), "opening the storage")
-        self.gate = BudgetGate(folder, spec.name)
-        # every sampler checks and claims its proposal under the gate: two workers that fitted
-        # the same models at once would otherwise propose one design twice
-        sampler = TimedSampler(make_campaign_sampler(spec, lock=self.gate))
-        study = self.retry(lambda: optuna.load_study(study_name=spec.name, storage=storage,
-                                                     sampler=sampler), "loading the study")
-        dists = distributions_of(spec)
-        evaluator = LapTimeEvaluator(spec, folder)
-        done = 0
-        last_reap = -math.inf
-        log.info("solver %s started on %s (storage %s)", self.me, folder.root,
-                 folder.store.kind)
-        while not self.stop:
-            if self.max_solves is not None and done >= self.max_solves:
-                break
+        """Solve until the budget, the deadline or ``max_solves`` says stop; the number of
+        solves this process made."""
+        study, sampler, evaluator = self._start()
+        done, last_reap = 0, -math.inf
+        while not self.stop and (self.max_solves is None or done < self.max_solves):
             t_loop = time.perf_counter()
-            judge = (self.connected_since is not None
-                     and time.monotonic() - self.connected_since >= spec.lease_s)
-            reaped = []
-            if time.monotonic() - last_reap >= spec.lease_s / 3:  # leases move no faster
-                reaped = self.retry(lambda j=judge: reap_dead_trials(
-                    study, spec.lease_s, judge_leases=j, gate=self.gate),
-                    "reaping trials of dead workers")
+            if time.monotonic() - last_reap >= self.spec.lease_s / 3:  # leases move no faster
+                self._reap(study)
                 last_reap = time.monotonic()
-            if reaped:
-                log.info("reaped trials %s of dead workers; their designs are re-queued",
-                         reaped)
             t_ask = time.perf_counter()
-            trial = self.retry(lambda: self._claim_solve(study, sampler, dists),
+            trial = self.retry(lambda: self._claim_solve(study, sampler),
                                "claiming a solve against the budget")
             if trial is None:
                 break
@@ -172,62 +139,111 @@ class _Solver:
                 # trial is reported first, or two waiting workers would wait on each other.
                 self._submit_deferred()
                 self._drain()
-                time.sleep(min(5.0, spec.lease_s / 3))
+                time.sleep(min(5.0, self.spec.lease_s / 3))
                 continue
-            sampling_s = sampler.seconds
-            t_claim = time.perf_counter()
-            claim = {WORKER: self.me, SUPERVISOR: self.supervisor, STARTED: time.time(),
-                     LEASE: time.time() + spec.lease_s}
-
-            def _claim(tr=trial, c=claim):
-                set_trial_attrs(study._storage, tr._trial_id, c)
-
-            self.retry(_claim, f"claiming trial {trial.number}")
-            self.control.send("ASK", trial.number, trial._trial_id)
-            self._submit_deferred()  # the previous trial's report, beside this solve
-            stem = folder.solve_stem(trial.number)
-            timing = {"reap_budget_s": t_ask - t_loop, "ask_s": t_claim - t_ask,
-                      "sampling_s": sampling_s, "claim_s": time.perf_counter() - t_claim,
-                      "solve_s": 0.0, "save_s": 0.0}
             done += 1
-
-            _attrs: dict = {}
-
-            def objective(params, attempt=0, _stem=stem, _n=done, _t=timing, _a=_attrs):
-                self._fault(_n)
-                t0 = time.perf_counter()
-                try:
-                    return evaluator.solve(params, attempt=attempt, stem=_stem, trial=None,
-                                           attrs=_a)
-                finally:
-                    _t["solve_s"] += time.perf_counter() - t0 - evaluator.last_save_s
-                    _t["save_s"] += evaluator.last_save_s
-
-            outcome = run_objective(objective, trial.params,
-                                    on_attempt=lambda a, n=trial.number: self.control.send(
-                                        "SOLVE", n, a))
-            outcome.attrs.update(_attrs)
-            if isinstance(outcome.error, CampaignError):
-                # the solve ran but its result could not be stored (full disk, read-only
-                # folder): not the design's fault, so it is solved again once there is room
-                outcome.attrs["requeued"] = may_requeue(trial)
-            uploads = folder.take_uploads()
-            self._drain()  # at most one report in flight: the previous trial's is done
-            if outcome.error is not None:
-                self._report(study, trial, outcome, timing, uploads, t_loop)
-                log.error("trial %d raised %s", trial.number, outcome.attrs.get("fail_reason"))
-                raise outcome.error
-            # The upload of the artifacts and the report run beside the next solve (started
-            # once the next design is claimed, so that they do not compete with the ask); the
-            # trial stays RUNNING (and leased) until both are done, artifacts first.
-            self._deferred = (study, trial, outcome, timing, uploads, t_loop)
+            self._solve(study, trial, evaluator, done, (t_loop, t_ask), sampler.seconds)
         self._submit_deferred()
         self._drain()
         self.gate.close()
         log.info("solver %s stops after %d solves", self.me, done)
         return done
 
-    def _claim_solve(self, study, sampler, dists):
+    def _start(self):
+        """(study, sampler, evaluator), the storage opened and the folder checked (both
+        through outages and a full disk)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        import torch
+
+        from ..evaluator import LapTimeEvaluator
+
+        torch.set_num_threads(1)
+        folder, spec = self.folder, self.spec
+        self.retry(folder.check_writable, "checking that the folder is writable")
+        self._reporter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="report")
+        self._pending = self._deferred = None
+        storage = self.retry(lambda: folder.storage(), "opening the storage")
+        self.gate = BudgetGate(folder, spec.name)
+        # every sampler checks and claims its proposal under the gate: two workers that fitted
+        # the same models at once would otherwise propose one design twice; the gate is
+        # released as soon as Optuna has created the trial (see _claim_solve)
+        sampler = TimedSampler(make_campaign_sampler(spec, lock=self.gate),
+                               on_created=self._created)
+        study = self.retry(lambda: optuna.load_study(study_name=spec.name, storage=storage,
+                                                     sampler=sampler), "loading the study")
+        self._dists = distributions_of(spec)
+        log.info("solver %s started on %s (storage %s)", self.me, folder.root,
+                 folder.store.kind)
+        return study, sampler, LapTimeEvaluator(spec, folder)
+
+    def _reap(self, study) -> None:
+        """Fail and re-queue the trials of dead workers (leases judged only after a full
+        lease of our own connection: after an outage every lease looks expired)."""
+        judge = (self.connected_since is not None
+                 and time.monotonic() - self.connected_since >= self.spec.lease_s)
+        reaped = self.retry(lambda: reap_dead_trials(
+            study, self.spec.lease_s, judge_leases=judge, gate=self.gate),
+            "reaping trials of dead workers")
+        if reaped:
+            log.info("reaped trials %s of dead workers; their designs are re-queued", reaped)
+
+    def _solve(self, study, trial, evaluator, n: int, started: tuple, sampling_s: float):
+        """Lease ``trial``, solve it (the loop's retry after a failure) and leave its report
+        to run beside the next solve; a storage error that outlived the outage budget, or a
+        result that could not be stored, is reported and raised. ``started``: the loop's and
+        the ask's start (perf_counter), for the ledger's timing."""
+        from explore import run_objective
+
+        (t_loop, t_ask), t_claim = started, time.perf_counter()
+        claim = {WORKER: self.me, SUPERVISOR: self.supervisor, STARTED: time.time(),
+                 LEASE: time.time() + self.spec.lease_s}
+        self.retry(lambda: set_trial_attrs(study._storage, trial._trial_id, claim),
+                   f"claiming trial {trial.number}")
+        self.control.send("ASK", trial.number, trial._trial_id)
+        self._submit_deferred()  # the previous trial's report, beside this solve
+        stem = self.folder.solve_stem(trial.number)
+        timing = {"reap_budget_s": t_ask - t_loop, "ask_s": t_claim - t_ask,
+                  "sampling_s": sampling_s, "claim_s": time.perf_counter() - t_claim,
+                  "solve_s": 0.0, "save_s": 0.0}
+        attrs: dict = {}
+
+        def objective(params, attempt=0):
+            self._fault(n)
+            t0, saved = time.perf_counter(), timing["save_s"]
+            try:
+                return evaluator.solve(params, attempt=attempt, stem=stem, attrs=attrs,
+                                       timing=timing)
+            finally:
+                timing["solve_s"] += time.perf_counter() - t0 - (timing["save_s"] - saved)
+
+        outcome = run_objective(objective, trial.params, on_attempt=lambda a: self.control.send(
+            "SOLVE", trial.number, a))
+        outcome.attrs.update(attrs)
+        if isinstance(outcome.error, CampaignError):
+            # the solve ran but its result could not be stored (a read-only folder, a disk
+            # full for longer than outage_s): not the design's fault, so it is solved again
+            outcome.attrs["requeued"] = may_requeue(trial)
+        uploads = self.folder.take_uploads()
+        self._drain()  # at most one report in flight: the previous trial's is done
+        if outcome.error is not None:
+            self._report(study, trial, outcome, timing, uploads, t_loop)
+            log.error("trial %d raised %s", trial.number, outcome.attrs.get("fail_reason"))
+            raise outcome.error
+        # The upload of the artifacts and the report run beside the next solve (started once
+        # the next design is claimed, so that they do not compete with the ask); the trial
+        # stays RUNNING (and leased) until both are done, artifacts first.
+        self._deferred = (study, trial, outcome, timing, uploads, t_loop)
+
+    def _created(self, frozen) -> None:
+        """The sampler's ``on_created`` hook: Optuna created the trial of our ask, so the
+        budget gate is released (held only by an ask in progress, ``_claim_solve``)."""
+        if self._gate_held:
+            self._gate_held = False
+            self.gate.release()
+            self._asking = frozen
+
+    def _claim_solve(self, study, sampler):
         """The next trial, claimed against the budget; None when the budget or the deadline
         is spent; ``"wait"`` when the budget is spent only by counting trials other workers
         are running (they may yet die and be re-queued). The budget gate is held from the
@@ -246,11 +262,8 @@ class _Solver:
                              "storage outage; failed by the worker that asked", requeue=False,
                              unsolved=True, gate=self.gate)
 
-        def created(frozen):
-            self.gate.release()
-            self._asking = frozen
-
         self.gate.acquire()
+        self._gate_held = True
         try:
             attrs = study.user_attrs
             deadline = folder.deadline_of(attrs)
@@ -265,13 +278,13 @@ class _Solver:
             if self.claim_delay_s:  # test hook: a slow storage between the count and the ask
                 time.sleep(self.claim_delay_s)
             sampler.seconds = 0.0
-            sampler.on_created = created
-            trial = study.ask(dists)
+            trial = study.ask(self._dists)
             self._asking = None
             return trial
         finally:
-            sampler.on_created = None
-            self.gate.release()
+            if self._gate_held:  # not released by _created: the ask failed before creating
+                self._gate_held = False
+                self.gate.release()
 
     def _submit_deferred(self) -> None:
         if self._deferred is not None:
