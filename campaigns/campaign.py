@@ -321,13 +321,10 @@ def lap_outliers(y: np.ndarray) -> np.ndarray:
 
 # The report's surrogates learn from at most REGRESSION_ROWS_MAX feasible solves (a seeded
 # random subset beyond it, :func:`surrogates.table.subset_rows`; the GEK conditions on at most
-# GEK_MAX values plus gradient components, the sampler's own limit). Measured 5-fold
-# cross-validations in 2-D with gradients (one thread, on a machine loaded by a soak): GEK
-# 24 s on 200 rows and 129 s on 400, growing as n^3; the values-only GP 242 s on 500 rows and
-# 838 s on 1000; the deep ensemble 395 s on 500 rows, growing as n. Extrapolated as n^3 (not
-# run), the GEK alone would take about 25 min at the 949 solves a 2-hour chaos soak reached,
-# and hours at 5000. A random subset of a campaign's solves is densest where the sampler
-# searched most, near the best.
+# GEK_MAX values plus gradient components, the sampler's own limit): the exact GPs' fits grow
+# as n^3 and the report cross-validates every candidate, so an overnight campaign's thousands
+# of solves would take hours (README, "Surrogates"). A random subset of a campaign's solves is
+# densest where the sampler searched most, near the best.
 REGRESSION_ROWS_MAX = 400
 
 
@@ -344,7 +341,7 @@ def _candidate(kind: str, box, spec):
     return S.GaussianProcessSurrogate(box, target=TARGET, seed=spec.seed)
 
 
-@one_torch_thread()  # many small fits: see its docstring for the measured cost of two threads
+@one_torch_thread()  # many small fits: see its docstring
 def train_surrogates(folder: CampaignFolder, study=None) -> dict | None:
     """Fit the lap-time model and the feasibility classifier on the campaign's results.
 

@@ -6,10 +6,8 @@
   (same model, track and tolerances), warm-started from the nearest coarse solve this process
   made before when it lies within ``NEAR`` (root-mean-square distance in the unit box), else
   cold from the QSS guess (also the solve's own retry after a failed warm start): a far
-  design's solution can be a worse start than the QSS guess, and the random start design
-  then costs what it costs cold (Norisring, 8 variables, its 9 designs: 86 s against 88 s
-  cold). Near the optimum the warm coarse solves of a campaign took 3-7 s where the cold ones
-  of an otherwise equal campaign took 6-12 s (two campaigns side by side in each case).
+  design's solution can be a worse start than the QSS guess, so the random start design costs
+  what it costs cold, and the warm starts pay near the optimum, where designs are close.
 
 Each returns the lap time [s], or NaN where it has none (a QSS lap that does not close, an
 unsolved coarse problem); the coarse one returns its gradient in the design variables too

@@ -199,7 +199,7 @@ def _journal_backend(path: str):
     Optuna appends a batch of log lines with buffered writes; when the disk fills in the
     middle, part of a line stays in the file, the next append is glued to it, and every later
     read of the journal fails to parse ("Expecting ':' delimiter"): the whole campaign is
-    lost. Found by ``bench/soak.py`` (a full disk during a 4-worker campaign). Here an append
+    lost (``bench/soak.py`` injects such a full disk). Here an append
     is one ``write`` on an ``O_APPEND`` descriptor under Optuna's own lock; on any error the
     file is truncated back to its size before the append (nothing acknowledged is removed: the
     writer gets the error) and the error is a one-line :class:`CampaignError`. A journal whose

@@ -97,16 +97,24 @@ class ModelChoice:
 
     def _gek(self, box, feas_table, state, full):
         """The gradient-enhanced GP on the best ``GEK_MAX // (d + 1)`` results at most. Between
-        full retrains it starts from the last hyperparameters, with 3 L-BFGS-B iterations once
-        the system is large (one new result among hundreds barely moves them)."""
+        full retrains it starts from the last hyperparameters in the last frame, with 3
+        L-BFGS-B iterations once the system is large (one new result among hundreds barely
+        moves them)."""
         keep = max(GEK_MAX // (box.dim + 1), 10)
         sub = feas_table.nsmallest(keep, TARGET) if len(feas_table) > keep else feas_table
         init = None if full else state.get("gek_theta")
         n_data = len(sub) * (box.dim + 1)
+        # the frame (box axes or the gradients' axes) is chosen at a full retrain and kept in
+        # between, where the warm start's hyperparameters belong to it
+        settings = dict(GEK_SETTINGS)
+        if not full and state.get("gek_rotate") is not None:
+            settings["rotate"] = state["gek_rotate"]
         model = GradientGP(box, target=TARGET, seed=self.seed, init=init, steps=200,
                            warm_steps=3 if n_data > 600 else None,
-                           starts=5 if n_data <= 600 else 2, **GEK_SETTINGS).fit(sub)
+                           starts=5 if n_data <= 600 else 2, **settings).fit(sub)
         state["gek_theta"] = model.theta.numpy()
+        if settings["rotate"] == "auto":
+            state["gek_rotate"] = "gradients" if model.metadata.get("rotated") else "none"
         state["kind"] = "gek"
         return model
 

@@ -187,8 +187,8 @@ class SurrogateSampler(BaseSampler):
                 # the GP won on held-out error: Optuna's tuned GP-EI proposes
                 params = self._gp_proposal(study, trial, box, model, "gp", search_space)
             # not with the gradient-enhanced GP: Optuna's GP sees one number per solve where
-            # it sees d + 1, and on the lap-time benchmark none of its 26 fallback proposals
-            # improved on the incumbent (41-46% of the GEK's own did)
+            # it sees d + 1, so falling back to it discards what the model knows (README,
+            # "Lap-time campaigns": its fallback proposals did not improve on the incumbent)
             if not params and model.kind != "gradient-gp" and self._ranks_badly(finished):
                 params = self._gp_proposal(study, trial, box, model, "gp-fallback",
                                            search_space)

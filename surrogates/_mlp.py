@@ -89,10 +89,9 @@ def train_stacked(
     Sobolev-type loss: a sample with a gradient carries d + 1 data), plus ``l2`` times the sum
     of its squared weights (weight decay as a prior; biases are not decayed). On these small,
     noise-free tables a quasi-Newton method converged to the regularised optimum fits far
-    better than a first-order optimiser on the same budget (R2 0.99 vs 0.80 measured on a 6-D
-    test function with 100 points). Early stopping: the iterations run in chunks; after each
-    chunk every member's validation loss is checked and each member keeps the weights of its
-    best one; training ends when no member improved for ``patience`` iterations.
+    better than a first-order optimiser on the same budget. Early stopping: the iterations run
+    in chunks; after each chunk every member's validation loss is checked and each member keeps
+    the weights of its best one; training ends when no member improved for ``patience`` iterations.
     """
     Ut = torch.as_tensor(U, dtype=torch.float64)
     yt = torch.as_tensor(y, dtype=torch.float64).unsqueeze(0)

@@ -23,14 +23,10 @@ def one_torch_thread():
 
     For batches of small fits (the campaign's surrogates: MLPs of 32 units, at most a few
     hundred rows), which gain nothing from a second thread alone and lose much beside other
-    work (likely because torch's spare threads spin-wait for cores the busy processes hold).
-    Measured (``bench/report_threads.py``: a 64-solve campaign's report with its surrogates
-    fitted again, side by side on this 2-core machine): alone 71 s on one thread and 71 s on
-    the default two (medians of 3); beside two busy processes 114 s and 127 s on one thread
-    against 354 s and more than 1400 s (stopped there) on the default two, in two runs, with
-    py-spy showing the default-thread run in the deep ensemble's L-BFGS training.
-    The solver processes of a campaign pin themselves to one thread for the same reason.
-    torch is imported only when the block runs."""
+    work (likely because torch's spare threads spin-wait for cores the busy processes hold;
+    ``bench/report_threads.py`` measures it). The solver processes of a campaign pin
+    themselves to one thread for the same reason. torch is imported only when the block
+    runs."""
     import torch
 
     before = torch.get_num_threads()

@@ -32,8 +32,7 @@ class GaussianProcessSurrogate(Surrogate):
     random subset of the rows, see ``Surrogate._max_rows``; None uses all). Gradients of the
     mean by central differences.
 
-    The fit costs O(n^3) per likelihood evaluation: a 5-fold cross-validation in 2-D took 78 s
-    on 250 rows and 242 s on 500 (one thread, on a loaded machine). The campaign report bounds
+    The fit costs O(n^3) per likelihood evaluation. The campaign report bounds
     the rows of all its surrogates instead (``campaigns.campaign.REGRESSION_ROWS_MAX``);
     ``max_rows`` is for a user fitting this model on a large table directly.
     """

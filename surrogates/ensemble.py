@@ -104,9 +104,8 @@ class DeepEnsemble(Surrogate):
         self.metadata["oob_n"] = int(have.sum())
         self.oob_residuals = (np.flatnonzero(have), resid)  # rows of the table, residuals
         # Variance scaling: the factor that makes the mean squared standardised out-of-bag
-        # residual equal to one. Measured against 2000 held-out points on the OTL, borehole,
-        # wing-weight and a 6-D quadratic-sine function (100 samples, 2 seeds each) it gave 85-96%
-        # coverage of the 90% interval, where the per-point 90% quantile of |z| gave 80-94%.
+        # residual equal to one: one factor for the whole model, which on held-out points
+        # covers the 90% interval better than a per-point quantile of |z| (tests pin it).
         return float(max(np.sqrt(np.mean(resid**2) / max(np.mean(spread**2), 1e-300)), 1.0))
 
     def refit(self, table, *, max_iter: int | None = None) -> DeepEnsemble:

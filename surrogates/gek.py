@@ -73,9 +73,8 @@ class GradientGP(Surrogate):
     the data, not from the likelihood, so the rotated frame has no extra fitted
     hyperparameters). Without gradients there is nothing to rotate by.
 
-    The cost of a fit grows as (n (d + 1))^3: a 5-fold cross-validation in 2-D took 9 s on 100
-    rows, 24 s on 200 and 129 s on 400 (one thread, on a loaded machine), so a campaign of
-    thousands of solves needs ``max_data``."""
+    The cost of a fit grows as (n (d + 1))^3, so a campaign of thousands of solves needs
+    ``max_data``."""
 
     kind = "gradient-gp"
 
