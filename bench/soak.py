@@ -326,7 +326,7 @@ class Soak:
     def audit(self, budget: int, wall_s: float) -> int:
         from optuna.trial import TrialState
 
-        from campaigns.folder import CampaignFolder, was_redone
+        from campaigns.folder import was_redone
         from campaigns.worker import budget_used
 
         violations: list[str] = []
@@ -381,7 +381,32 @@ class Soak:
                      if t.state == TrialState.FAIL and not t.user_attrs.get("fail_reason")]
         if no_reason:
             violations.append(f"FAIL trials without a reason: {no_reason}")
-        # the workers' ledgers: every solve reported complete is a completed trial
+        lost = self.lost_solves(trials)
+        if lost:
+            violations.append(f"completed solves lost: {sorted(lost)}")
+        bad = self.bad_checksums(complete)
+        if bad:
+            violations.append(f"stored solves failing their checksums: {bad}")
+        report_best, problem = self.best_trial_check()
+        if problem:
+            violations.append(problem)
+        summary = {"mode": self.args.mode, "storage": self.args.storage, "seed": self.args.seed,
+                   "minutes": self.args.minutes, "wall_s": round(wall_s), "budget": budget,
+                   "faults": self.counts, "trials": by_state, "requeues_recorded": requeues,
+                   "claim_races": claim_races, "plain_fails": plain_fails,
+                   "solves_lost": len(lost), "duplicates": sum(len(v) - 1 for v in dups.values()),
+                   "best_trial": report_best, "violations": violations}
+        violations += self.fault_violations()
+        tag = "" if self.args.mode == "chaos" else f"{self.args.mode}-"
+        (self.out / f"soak-{tag}{self.args.storage}-{self.args.seed}.json").write_text(
+            json.dumps(summary, indent=2))
+        self.print_table(summary)
+        return 1 if violations else 0
+
+    def lost_solves(self, trials) -> list[int]:
+        """Trials the workers' ledgers call complete (or lost) that are not COMPLETE."""
+        from optuna.trial import TrialState
+
         lost = []
         for path in (self.root / "logs").glob("ledger-*.jsonl"):
             for line in path.read_text().splitlines():
@@ -394,9 +419,12 @@ class Soak:
                         rec.get("outcome") == "complete"
                         and trials[n].state != TrialState.COMPLETE):
                     lost.append(n)
-        if lost:
-            violations.append(f"completed solves lost: {sorted(lost)}")
-        # every stored solve against its checksums, from a fresh folder object
+        return lost
+
+    def bad_checksums(self, complete) -> list[tuple[int, str]]:
+        """Every stored solve of ``complete`` against its checksums, from a fresh folder."""
+        from campaigns.folder import CampaignFolder
+
         fresh = CampaignFolder.open(self.root)
         fresh.storage(self.url or None)
         bad = []
@@ -406,14 +434,17 @@ class Soak:
                                    t.user_attrs.get("artifact_sha256"))
             except Exception as exc:  # noqa: BLE001 - every failure is a finding
                 bad.append((t.number, str(exc).splitlines()[0]))
-        if bad:
-            violations.append(f"stored solves failing their checksums: {bad}")
-        # the best trial: a fresh process against the report
-        code = ("import json, sys; from campaigns.report import _feasible_trials; "
-                "from campaigns.campaign import load_study; from campaigns.folder import "
-                "CampaignFolder; f = CampaignFolder.open(sys.argv[1]); "
+        return bad
+
+    def best_trial_check(self) -> tuple[int | None, str | None]:
+        """(the report's best trial, a violation or None): a fresh process reads the best
+        trial, and the report, written by another, must name the same."""
+        code = ("import json, sys; from campaigns.importance import feasible_trials; "
+                "from campaigns.folder import CampaignFolder, load_study; "
+                "f = CampaignFolder.open(sys.argv[1]); "
                 "s = load_study(f, sys.argv[2] or None); "
-                "b = min(_feasible_trials(s), key=lambda t: t.value); print(b.number)")
+                "b = min(feasible_trials(s), key=lambda t: t.value); print(b.number)")
+
         def run(cmd, timeout):  # a timed-out step is a violation in the table, not a crash
             try:
                 return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
@@ -430,22 +461,22 @@ class Soak:
         report_best = int(m.group(1)) if m else None
         if fresh_best.returncode != 0 or report_best is None or \
                 int(fresh_best.stdout.strip()) != report_best:
-            violations.append(f"best trial: fresh process {fresh_best.stdout.strip() or '?'} "
-                              f"({fresh_best.stderr.strip()[-200:]}), report {report_best} "
-                              f"({rep.stderr.strip()[-200:]})")
-        summary = {"mode": self.args.mode, "storage": self.args.storage, "seed": self.args.seed,
-                   "minutes": self.args.minutes, "wall_s": round(wall_s), "budget": budget,
-                   "faults": self.counts, "trials": by_state, "requeues_recorded": requeues,
-                   "claim_races": claim_races, "plain_fails": plain_fails,
-                   "solves_lost": len(lost), "duplicates": sum(len(v) - 1 for v in dups.values()),
-                   "best_trial": report_best, "violations": violations}
+            return report_best, (f"best trial: fresh process {fresh_best.stdout.strip() or '?'} "
+                                 f"({fresh_best.stderr.strip()[-200:]}), report {report_best} "
+                                 f"({rep.stderr.strip()[-200:]})")
+        return report_best, None
+
+    def fault_violations(self) -> list[str]:
+        """The faults ``--require`` asked for and were not injected; in the full-disk mode
+        also a worker that exited or was restarted, or a disk never filled."""
+        out = []
         if self.args.mode == "full-disk":
             for k in ("worker_exited", "worker_restarted"):
                 if self.counts[k]:
-                    violations.append(f"{k} = {self.counts[k]}: the workers were to wait out "
-                                      "the full disk by themselves")
+                    out.append(f"{k} = {self.counts[k]}: the workers were to wait out the full "
+                               "disk by themselves")
             if not self.counts["full_disk"]:
-                violations.append("the disk was never filled")
+                out.append("the disk was never filled")
         need = dict((k, int(v)) for k, v in (x.split("=") for x in self.args.require.split(",")
                                               if x)) if self.args.require else {}
         got = {"kill": self.counts["kill_worker"] + self.counts["kill_solver"],
@@ -453,12 +484,8 @@ class Soak:
                "corrupt": self.counts["corrupt"]}
         for k, v in need.items():
             if got.get(k, 0) < v:
-                violations.append(f"faults injected: {k} = {got.get(k, 0)}, required {v}")
-        tag = "" if self.args.mode == "chaos" else f"{self.args.mode}-"
-        (self.out / f"soak-{tag}{self.args.storage}-{self.args.seed}.json").write_text(
-            json.dumps(summary, indent=2))
-        self.print_table(summary)
-        return 1 if violations else 0
+                out.append(f"faults injected: {k} = {got.get(k, 0)}, required {v}")
+        return out
 
     @staticmethod
     def print_table(s: dict) -> None:

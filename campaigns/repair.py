@@ -32,6 +32,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from optuna.trial import TrialState
+
 from .errors import CampaignError
 
 __all__ = ["RepairReport", "repair_journal"]
@@ -102,7 +104,7 @@ def _pieces(line: bytes) -> list[tuple]:
 
 def _placeholder(study_id: int) -> dict:
     return {"op_code": _CREATE_TRIAL, "worker_id": "chicane-repair", "study_id": study_id,
-            "datetime_start": None, "state": 3,  # TrialState.FAIL
+            "datetime_start": None, "state": TrialState.FAIL.value,
             "system_attrs": {"chicane:repaired": "creation record torn"}}
 
 
@@ -139,19 +141,15 @@ def _scan(data: bytes, report: RepairReport) -> tuple[list[dict], bool]:
     return out, damaged
 
 
-def _replays(records: list[dict], tmp: Path) -> int:
-    """The number of trials the records replay to (an Optuna journal in a scratch file)."""
+def _replays(path: Path) -> int:
+    """The number of trials the journal at ``path`` replays to."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
-    tmp.write_text("".join(json.dumps(r, separators=(",", ":")) + "\n" for r in records))
-    storage = JournalStorage(JournalFileBackend(str(tmp)))
-    try:
-        return sum(len(optuna.load_study(study_name=s.study_name, storage=storage).trials)
-                   for s in storage.get_all_studies())
-    finally:
-        tmp.unlink(missing_ok=True)
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    return sum(len(optuna.load_study(study_name=s.study_name, storage=storage).trials)
+               for s in storage.get_all_studies())
 
 
 def repair_journal(root) -> RepairReport:
@@ -179,21 +177,23 @@ def repair_journal(root) -> RepairReport:
             raise CampaignError(f"{backup}: the backup copy differs from the journal; nothing "
                                 "was changed")
         report.backup = backup
-        try:
-            replayed = _replays(records, root / f".{journal.name}.repair-check")
-        except Exception as exc:  # noqa: BLE001 - any replay failure stops the repair
-            raise CampaignError(f"{journal}: the repaired records do not replay "
-                                f"({type(exc).__name__}: {exc}); nothing was changed, the "
-                                f"backup is at {backup}") from None
-        if replayed != report.trials:
-            raise CampaignError(f"{journal}: the repaired records replay to {replayed} trials, "
-                                f"expected {report.trials}; nothing was changed")
         tmp = journal.with_name(f".{journal.name}.repaired")
-        with open(tmp, "wb") as fh:
+        with open(tmp, "wb") as fh:  # the repaired journal, checked before it replaces the old
             fh.write("".join(json.dumps(r, separators=(",", ":")) + "\n"
                              for r in records).encode("utf-8"))
             fh.flush()
             os.fsync(fh.fileno())
+        try:
+            replayed = _replays(tmp)
+        except Exception as exc:  # noqa: BLE001 - any replay failure stops the repair
+            tmp.unlink(missing_ok=True)
+            raise CampaignError(f"{journal}: the repaired records do not replay "
+                                f"({type(exc).__name__}: {exc}); nothing was changed, the "
+                                f"backup is at {backup}") from None
+        if replayed != report.trials:
+            tmp.unlink(missing_ok=True)
+            raise CampaignError(f"{journal}: the repaired records replay to {replayed} trials, "
+                                f"expected {report.trials}; nothing was changed")
         os.replace(tmp, journal)
         return report
     finally:

@@ -21,9 +21,6 @@ from pathlib import Path
 
 from surrogates.base import one_torch_thread
 
-from .folder import CampaignFolder
-from .importance import feasible_trials as _feasible_trials
-from .importance import importance_agreement, importances
 from .report_data import (
     Gathered,
     best_section,
@@ -39,8 +36,7 @@ from .report_data import (
 )
 from .table import TARGET
 
-__all__ = ["write_report", "importances", "importance_agreement", "CampaignFolder",
-           "_feasible_trials"]
+__all__ = ["write_report", "analyse", "draw", "render"]
 
 
 @one_torch_thread()  # the surrogates' queries: see its docstring

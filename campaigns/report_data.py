@@ -13,6 +13,7 @@ import json
 import subprocess
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import metadata
 from pathlib import Path
 
@@ -54,12 +55,12 @@ class Gathered:
     def names(self) -> list[str]:
         return [d.name for d in self.spec.design] + list(self.spec.grid)
 
-    @property
+    @cached_property
     def best_row(self):
         feas = self.frame[self.frame["feasible"]].sort_values(TARGET)
         return None if feas.empty else feas.iloc[0]
 
-    @property
+    @cached_property
     def best_trial(self):
         row = self.best_row
         return None if row is None else self.study.trials[int(row["trial"])]

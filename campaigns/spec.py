@@ -78,13 +78,6 @@ from fullmodel.errors import close_matches_hint
 
 from .errors import CampaignError
 
-
-def _laptime_default() -> float:
-    """The evaluator's own control-rate weight (one definition, in fullmodel.laptime)."""
-    from fullmodel.laptime import CONTROL_RATE_WEIGHT
-
-    return CONTROL_RATE_WEIGHT
-
 __all__ = ["CampaignSpec", "DesignRange", "load_spec", "preset_specs", "PRESET_DIR", "ENERGY_AXIS"]
 
 # the energy budget per lap [MJ] as a design axis: not a vehicle parameter but a bound of the
@@ -95,6 +88,16 @@ PRESET_DIR = Path(__file__).with_name("presets")
 
 SAMPLERS = ("surrogate", "gp", "tpe", "random", "grid")
 FIDELITIES = ("qss", "coarse", "full")
+
+
+def _fullmodel_name(module: str, name: str):
+    """A callable giving ``fullmodel.<module>.<name>``, imported on use (the spec module
+    loads without CasADi)."""
+    def get():
+        import importlib
+
+        return getattr(importlib.import_module(f"fullmodel.{module}"), name)
+    return get
 
 
 @dataclass(frozen=True)
@@ -150,7 +153,8 @@ class CampaignSpec:
     warm_start: bool = True
     reaction_torque: str = "physical"
     brakes: str = "physical"
-    control_rate_weight: float = field(default_factory=lambda: _laptime_default())
+    control_rate_weight: float = field(  # one definition: the evaluator's own
+        default_factory=_fullmodel_name("laptime", "CONTROL_RATE_WEIGHT"))
     sampler: str = "surrogate"
     seed: int = 0
     n_startup: int = 10
@@ -316,24 +320,6 @@ def _one_of(choices):
     return check
 
 
-def _schemes():
-    from fullmodel.laptime import SCHEMES
-
-    return SCHEMES
-
-
-def _reaction_torques():
-    from fullmodel.forces import REACTION_TORQUE
-
-    return REACTION_TORQUE
-
-
-def _brake_models():
-    from fullmodel.brakes import BRAKE_MODELS
-
-    return BRAKE_MODELS
-
-
 @dataclass(frozen=True)
 class Option:
     """A scalar field: its table (None: the top level), key, check, and the
@@ -349,14 +335,14 @@ OPTIONS = (
     Option(None, "workers", _number(int, minimum=1)),
     Option(None, "description", lambda path, where, v: str(v)),
     Option("evaluator", "spacing", _number(positive=True)),
-    Option("evaluator", "scheme", _one_of(_schemes)),
+    Option("evaluator", "scheme", _one_of(_fullmodel_name("laptime", "SCHEMES"))),
     Option("evaluator", "tol", _number(positive=True)),
     Option("evaluator", "time_limit_s", _number(positive=True)),
     Option("evaluator", "max_iter", _number(int, minimum=1)),
     Option("evaluator", "coarse_to_fine", _boolean),
     Option("evaluator", "warm_start", _boolean),
-    Option("evaluator", "reaction_torque", _one_of(_reaction_torques)),
-    Option("evaluator", "brakes", _one_of(_brake_models)),
+    Option("evaluator", "reaction_torque", _one_of(_fullmodel_name("forces", "REACTION_TORQUE"))),
+    Option("evaluator", "brakes", _one_of(_fullmodel_name("brakes", "BRAKE_MODELS"))),
     Option("evaluator", "control_rate_weight", _number(minimum=0.0)),
     Option("evaluator", "lease_s", _number(minimum=2.0)),
     Option("sampler", "seed", _number(int, minimum=0)),

@@ -110,19 +110,22 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def is_disk_full(exc: BaseException) -> bool:
-    """A write that failed for want of space, here or on the database server (PostgreSQL's
-    SQLSTATE 53100, ``psycopg.errors.DiskFull``)."""
+def _chain(exc: BaseException):
+    """``exc`` and the exceptions it was raised from or during, innermost last."""
     seen = set()
     e: BaseException | None = exc
     while e is not None and id(e) not in seen:
         seen.add(id(e))
-        if isinstance(e, DiskFull) or (isinstance(e, OSError) and e.errno in FULL):
-            return True
-        if getattr(e, "sqlstate", None) == "53100" or type(e).__name__ == "DiskFull":
-            return True
-        e = getattr(e, "orig", None) or e.__cause__ or e.__context__
-    return False
+        yield e
+        e = e.__cause__ or e.__context__
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """A write that failed for want of space, here or on the database server (PostgreSQL's
+    SQLSTATE 53100, ``psycopg.errors.DiskFull``)."""
+    return any(isinstance(e, DiskFull) or (isinstance(e, OSError) and e.errno in FULL)
+               or getattr(e, "sqlstate", None) == "53100" or type(e).__name__ == "DiskFull"
+               for e in _chain(exc))
 
 
 def is_transient(exc: BaseException) -> bool:
@@ -132,10 +135,7 @@ def is_transient(exc: BaseException) -> bool:
 
     if is_disk_full(exc):
         return True
-    seen = set()
-    e: BaseException | None = exc
-    while e is not None and id(e) not in seen:
-        seen.add(id(e))
+    for e in _chain(exc):
         if isinstance(e, (sa_exc.OperationalError, sa_exc.InterfaceError,
                           sa_exc.DisconnectionError, sa_exc.TimeoutError)):
             return True
@@ -147,7 +147,6 @@ def is_transient(exc: BaseException) -> bool:
             return True
         if isinstance(e, (ConnectionError, TimeoutError)):
             return True
-        e = e.__cause__ or e.__context__
     return False
 
 

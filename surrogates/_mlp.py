@@ -7,6 +7,7 @@ millisecond and training five members about as cheap as training one.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -67,6 +68,23 @@ def _member_loss(pred, target, mask, kind: str):
     return (err * mask).sum(dim=1) / mask.sum(dim=1).clamp_min(1.0)
 
 
+def _train_val_losses(net, Ue, yt, Gt, mt, mv, kind: str, grad_weight: float):
+    """Every member's (training, validation) loss on its own rows: the value loss, plus
+    ``grad_weight`` times the mean squared input-gradient error when gradients ``Gt`` are
+    given (their autograd graph kept, so that the training loss can be differentiated)."""
+    if Gt is None:
+        pred = net(Ue)
+        return _member_loss(pred, yt, mt, kind), _member_loss(pred, yt, mv, kind)
+    u = Ue.detach().requires_grad_(True)
+    pred = net(u)
+    (g,) = torch.autograd.grad(pred.sum(), u, create_graph=True)
+    ge = ((g - Gt) ** 2).mean(dim=2)
+    lt = _member_loss(pred, yt, mt, kind) + grad_weight * (ge * mt).sum(1) / mt.sum(1)
+    lv = _member_loss(pred, yt, mv, kind) + grad_weight * (ge * mv).sum(1) / mv.sum(
+        1).clamp_min(1.0)
+    return lt, lv
+
+
 def train_stacked(
     net: StackedMLP,
     U: np.ndarray,
@@ -91,7 +109,8 @@ def train_stacked(
     noise-free tables a quasi-Newton method converged to the regularised optimum fits far
     better than a first-order optimiser on the same budget. Early stopping: the iterations run
     in chunks; after each chunk every member's validation loss is checked and each member keeps
-    the weights of its best one; training ends when no member improved for ``patience`` iterations.
+    the weights of its best one; training ends when no member improved for ``patience``
+    iterations.
     """
     Ut = torch.as_tensor(U, dtype=torch.float64)
     yt = torch.as_tensor(y, dtype=torch.float64).unsqueeze(0)
@@ -102,18 +121,8 @@ def train_stacked(
     M, n, d = net.n_members, Ut.shape[0], Ut.shape[1]
     Ue = Ut.unsqueeze(0).expand(M, n, d).clone()
 
-    def member_losses():
-        if Gt is None:
-            pred = net(Ue)
-            return _member_loss(pred, yt, mt, kind), _member_loss(pred, yt, mv, kind)
-        u = Ue.detach().requires_grad_(True)
-        pred = net(u)
-        (g,) = torch.autograd.grad(pred.sum(), u, create_graph=True)
-        ge = ((g - Gt) ** 2).mean(dim=2)
-        lt = _member_loss(pred, yt, mt, kind) + grad_weight * (ge * mt).sum(1) / mt.sum(1)
-        lv = _member_loss(pred, yt, mv, kind) + grad_weight * (ge * mv).sum(1) / mv.sum(
-            1).clamp_min(1.0)
-        return lt, lv
+    member_losses = functools.partial(_train_val_losses, net, Ue, yt, Gt, mt, mv, kind,
+                                      grad_weight)
 
     def penalty():
         return sum((w**2).sum(dim=(1, 2)) for w in net.weights)

@@ -93,6 +93,7 @@ class GradientGP(Surrogate):
         if int(settings["starts"]) < 1:
             raise SurrogateError(f"GradientGP: starts = {settings['starts']!r}; expected >= 1")
         super().__init__(box, **base, **settings)
+        self._W = None  # the kernel's frame: None for the box's axes (see rotate)
 
     # -- kernel --------------------------------------------------------------------------------
     def _blocks(self, A, B, ell, grads_a: bool, grads_b: bool):
@@ -233,8 +234,7 @@ class GradientGP(Surrogate):
 
     def _frame(self, U: torch.Tensor) -> torch.Tensor:
         """Unit-box points in the kernel's frame (the identity unless rotated)."""
-        W = getattr(self, "_W", None)
-        return U if W is None else (U - 0.5) @ W + 0.5
+        return U if self._W is None else (U - 0.5) @ self._W + 0.5
 
     def _fit(self, data: TrainingData) -> None:
         rotate = self.params.get("rotate", "none")
@@ -309,7 +309,7 @@ class GradientGP(Surrogate):
         return {"theta": self.theta.numpy(), "U": self._U.numpy(), "L": self._L.numpy(),
                 "alpha": self._alpha.numpy(), "with_g": self._with_g, "y_mean": self.y_mean,
                 "y_std": self.y_std,
-                "W": None if getattr(self, "_W", None) is None else self._W.numpy()}
+                "W": None if self._W is None else self._W.numpy()}
 
     def _set_state(self, state) -> None:
         self.theta = torch.as_tensor(state["theta"])

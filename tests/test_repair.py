@@ -79,6 +79,8 @@ def test_a_torn_creation_becomes_a_fail_trial_and_later_trials_keep_their_number
         optuna.load_study(study_name="r", storage=open_storage("", tmp_path))
     report = repair_journal(tmp_path)
     assert report.backup is not None and report.backup.read_bytes() == damaged
+    # the scratch copy it checked became the journal: nothing else is left beside it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study.journal", report.backup.name]
     assert report.placeholders == [2] and report.trials == 5
     assert [w for _, _, w in report.dropped] == [f"torn record, op_code {SET_USER_ATTR}"]
     after = _trials(tmp_path, "r")

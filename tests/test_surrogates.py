@@ -532,6 +532,7 @@ def test_the_campaign_fits_run_on_one_torch_thread_and_restore_the_callers_setti
     import torch
 
     import campaigns.campaign as cc
+    import campaigns.folder as cf
     import campaigns.report as cr
 
     seen = []
@@ -544,7 +545,7 @@ def test_the_campaign_fits_run_on_one_torch_thread_and_restore_the_callers_setti
         raise StopHereError
 
     monkeypatch.setattr(cc, "trials_frame", record)
-    monkeypatch.setattr(cr.CampaignFolder, "open", staticmethod(record))
+    monkeypatch.setattr(cf.CampaignFolder, "open", staticmethod(record))
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
