@@ -20,7 +20,9 @@ other's with its interval (seeds resampled within each sampler).
 Each campaign is its own folder under
 ``bench/results/sampler_laps/<label>/<problem>-<sampler>-<seed>`` and is skipped when its
 budget is spent (resumed otherwise), so the benchmark can span sessions; ``--table`` prints
-what is done, with the wall time of each campaign. Size: 2 problems x 3 samplers x 5 seeds x
+what is done, with the wall time of each campaign. Each run's ``spec.toml``, ``laps.json`` and
+``done`` (its wall seconds) are tracked by git (the campaign folder is not): the table and the
+skip need only them, so a fresh checkout resumes where the last session stopped. Size: 2 problems x 3 samplers x 5 seeds x
 30 solves = 900 solves; Hermite-Simpson at 40 m on Norisring (58 nodes): a campaign of 30
 solves takes 4-5 minutes on one core of a busy machine, so one process per problem
 (``--problems setup4`` and ``--problems powertrain7`` side by side) is about 65-75 minutes of
