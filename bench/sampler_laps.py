@@ -22,11 +22,12 @@ Each campaign is its own folder under
 budget is spent (resumed otherwise), so the benchmark can span sessions; ``--table`` prints
 what is done, with the wall time of each campaign. Each run's ``spec.toml``, ``laps.json`` and
 ``done`` (its wall seconds) are tracked by git (the campaign folder is not): the table and the
-skip need only them, so a fresh checkout resumes where the last session stopped. Size: 2 problems x 3 samplers x 5 seeds x
-30 solves = 900 solves; Hermite-Simpson at 40 m on Norisring (58 nodes): a campaign of 30
-solves takes 4-5 minutes on one core of a busy machine, so one process per problem
-(``--problems setup4`` and ``--problems powertrain7`` side by side) is about 65-75 minutes of
-both cores (at 30 m it was about 8 minutes a campaign, twice the budget).
+skip need only them, so a fresh checkout resumes where the last session stopped. Size: 2
+problems x 3 samplers x 5 seeds x 30 solves = 900 solves; Hermite-Simpson at 40 m on Norisring
+(58 nodes): a campaign of 30 solves takes 4-5 minutes on one core of a busy machine, so one
+process per problem (``--problems setup4`` and ``--problems powertrain7`` side by side) is
+about 65-75 minutes of both cores (at 30 m it was about 8 minutes a campaign, twice the
+budget).
 """
 
 from __future__ import annotations
