@@ -47,9 +47,10 @@ bench: venv
 	$(BIN)/python bench/bench_tire.py
 
 # everything a command, a test or a benchmark may leave behind (bench/results/ holds the
-# benchmarks' JSON: their figures are quoted in the README)
+# benchmarks' JSON: their figures are quoted in the README); in bench/results only what git
+# ignores goes, so the lap benchmark's tracked per-run records stay
 clean:
-	rm -rf $(VENV) chicane-output demo-output .pytest_cache .ruff_cache bench/results \
-		build *.egg-info
+	rm -rf $(VENV) chicane-output demo-output .pytest_cache .ruff_cache build *.egg-info
+	git clean -fdXq bench/results 2>/dev/null || true
 	rm -f tmp_casadi_* jit_*.c *.o *.so
 	find . -name __pycache__ -type d -prune -not -path './.venv/*' -exec rm -rf {} +
