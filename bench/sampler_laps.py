@@ -22,7 +22,9 @@ Each campaign is its own folder under
 budget is spent (resumed otherwise), so the benchmark can span sessions; ``--table`` prints
 what is done, with the wall time of each campaign. Each run's ``spec.toml``, ``laps.json`` and
 ``done`` (its wall seconds) are tracked by git (the campaign folder is not): the table and the
-skip need only them, so a fresh checkout resumes where the last session stopped. Size: 2
+skip need only them, so a fresh checkout resumes where the last session stopped. ``--table
+--label A --with B C`` puts the runs of labels B and C beside A's, each sampler and label a row
+(an experimental arm against the same baselines), with one best of all over every row. Size: 2
 problems x 3 samplers x 5 seeds x 30 solves = 900 solves; Hermite-Simpson at 40 m on Norisring
 (58 nodes): a campaign of 30 solves takes 4-5 minutes on one core of a busy machine, so one
 process per problem (``--problems setup4`` and ``--problems powertrain7`` side by side) is
@@ -157,21 +159,33 @@ def _boot_ratio(a: np.ndarray, b: np.ndarray, rng, n: int = 2000) -> tuple[float
         np.quantile(r, 0.95))
 
 
-def table(label: str, solves: int) -> str:
-    rng = np.random.default_rng(0)
-    lines = [f"sampler benchmark on lap-time campaigns ({label}); medians over seeds "
-             "[bootstrap 90%]", ""]
-    for problem in PROBLEMS:
-        runs = {s: [] for s in SAMPLERS}
+def _runs(labels: list[str], problem: str) -> dict[str, list]:
+    """The laps of every finished run of ``problem`` under ``labels``, per row: the sampler,
+    and with more than one label the sampler and its label (``"surrogate v6"``)."""
+    runs: dict[str, list] = {}
+    for label in labels:
         for s in SAMPLERS:
+            row = s if len(labels) == 1 else f"{s} {label}"
             for folder in sorted((OUT / label).glob(f"{problem}-{s}-*")):
                 if (folder / "laps.json").is_file():
-                    runs[s].append(json.loads((folder / "laps.json").read_text()))
+                    runs.setdefault(row, []).append(json.loads((folder / "laps.json").read_text()))
+    return runs
+
+
+def table(label: str, solves: int, also: tuple[str, ...] = ()) -> str:
+    """The markdown table of ``label``'s runs, with those of the labels ``also`` as rows of
+    their own (best of all over every row; ratios of each surrogate row to each other row)."""
+    rng = np.random.default_rng(0)
+    labels = [label, *also]
+    lines = [f"sampler benchmark on lap-time campaigns ({', '.join(labels)}); medians over "
+             "seeds [bootstrap 90%]", ""]
+    for problem in PROBLEMS:
+        runs = _runs(labels, problem)
         every = [x for rs in runs.values() for r in rs for x in r if np.isfinite(x)]
         if not every:
             continue
         best_all = min(every)
-        wall = sum(_wall(f) for f in (OUT / label).glob(f"{problem}-*"))
+        wall = sum(_wall(f) for lb in labels for f in (OUT / lb).glob(f"{problem}-*"))
         lines += [f"### {problem}: best of all {best_all:.4f} s ({wall / 60:.0f} min of "
                   "campaigns)", "",
                   "| sampler | runs | failed solves | " + " | ".join(
@@ -195,16 +209,14 @@ def table(label: str, solves: int) -> str:
                 cells.append(f"{med:.3f} [{lo:.3f}, {hi:.3f}]" if key.startswith("best")
                              else f"{med:g} [{lo:g}, {hi:g}]")
             lines.append(f"| {s} | {len(rs)} | {failed} | " + " | ".join(cells) + " |")
-        if "surrogate" in per:
-            lines.append("")
-            for other in ("gp", "tpe"):
-                if other not in per:
-                    continue
+        lines.append("")
+        for mine in (r for r in per if r.startswith("surrogate")):
+            for other in (r for r in per if not r.startswith("surrogate")):
                 for t in TOLERANCES:
-                    a = np.array([x[f"to+{t}"] for x in per["surrogate"]], dtype=float)
+                    a = np.array([x[f"to+{t}"] for x in per[mine]], dtype=float)
                     b = np.array([x[f"to+{t}"] for x in per[other]], dtype=float)
                     r, lo, hi = _boot_ratio(a, b, rng)
-                    lines.append(f"- solves to +{t} s, surrogate / {other}: {r:.2f} "
+                    lines.append(f"- solves to +{t} s, {mine} / {other}: {r:.2f} "
                                  f"[{lo:.2f}, {hi:.2f}]")
         lines.append("")
     return "\n".join(lines)
@@ -220,6 +232,8 @@ def main() -> int:
     parser.add_argument("--spacing", type=float, default=40.0)
     parser.add_argument("--label", default="this")
     parser.add_argument("--table", action="store_true")
+    parser.add_argument("--with", dest="also", nargs="*", default=[], metavar="LABEL",
+                        help="the table also shows these labels' runs, each a row of its own")
     args = parser.parse_args()
     if not args.table:
         for seed in range(args.seeds):  # seeds outermost: a partial run covers every sampler
@@ -228,7 +242,7 @@ def main() -> int:
                     run(args.label, problem, sampler, seed, args.solves, args.circuit,
                         args.spacing)
                     print(problem, sampler, seed, "done", flush=True)
-    print(table(args.label, args.solves))
+    print(table(args.label, args.solves, tuple(args.also)))
     return 0
 
 
