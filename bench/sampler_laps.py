@@ -11,9 +11,10 @@ returned by every solve, 8 start-up designs, no refinement; ``--seeds`` sampler 
   mass centre, front anti-roll bar and brake balance (in-wheel motors).
 
 Per problem, "best of all" is the fastest lap any run found; per run, the best lap after 10,
-20 and 30 solves and the number of solves to reach best of all + 0.05, 0.01 and 0.005 s (more
-than ``--solves`` when never reached; counted as ``solves + 1`` in the medians, so a median
-past the budget reads as "not reached"). Medians over seeds with bootstrap 90% intervals
+20 and 30 solves and the number of solves to reach best of all + 0.05, 0.01 and 0.005 s (when
+never reached, counted as the run's own number of solves + 1 in the medians, so a median past
+the budget reads as "not reached"; a run extended past the others' budget is counted on its
+own). Medians over seeds with bootstrap 90% intervals
 (2000 resamples of the seeds), and the ratio of the surrogate sampler's median to each
 other's with its interval (seeds resampled within each sampler).
 
@@ -125,14 +126,14 @@ def laps_of(folder: Path) -> list[float]:
     return [float(x) for x in lap]
 
 
-def run_metrics(laps: list[float], best_all: float, solves: int) -> dict:
+def run_metrics(laps: list[float], best_all: float) -> dict:
     y = np.array(laps, dtype=float)
     y = np.where(np.isfinite(y), y, np.inf)
     running = np.minimum.accumulate(y) if len(y) else y
     out = {f"best@{c}": float(running[min(c, len(y)) - 1]) for c in CHECKPOINTS if len(y)}
     for tol in TOLERANCES:
         hit = np.flatnonzero(running <= best_all + tol + 1e-12)
-        out[f"to+{tol}"] = int(hit[0]) + 1 if len(hit) else solves + 1
+        out[f"to+{tol}"] = int(hit[0]) + 1 if len(hit) else len(y) + 1  # its budget + 1
     return out
 
 
@@ -172,7 +173,7 @@ def _runs(labels: list[str], problem: str) -> dict[str, list]:
     return runs
 
 
-def table(label: str, solves: int, also: tuple[str, ...] = ()) -> str:
+def table(label: str, also: tuple[str, ...] = ()) -> str:
     """The markdown table of ``label``'s runs, with those of the labels ``also`` as rows of
     their own (best of all over every row; ratios of each surrogate row to each other row)."""
     rng = np.random.default_rng(0)
@@ -196,7 +197,7 @@ def table(label: str, solves: int, also: tuple[str, ...] = ()) -> str:
         for s, rs in runs.items():
             if not rs:
                 continue
-            m = [run_metrics(r, best_all, solves) for r in rs]
+            m = [run_metrics(r, best_all) for r in rs]
             per[s] = m
             failed = sum(int(not np.isfinite(x)) for r in rs for x in r)
             cells = []
@@ -242,7 +243,7 @@ def main() -> int:
                     run(args.label, problem, sampler, seed, args.solves, args.circuit,
                         args.spacing)
                     print(problem, sampler, seed, "done", flush=True)
-    print(table(args.label, args.solves, tuple(args.also)))
+    print(table(args.label, tuple(args.also)))
     return 0
 
 
