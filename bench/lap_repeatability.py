@@ -49,19 +49,19 @@ def measure(campaign: Path, rank: int, starts: int) -> dict:
     target = metas[rank]
     design = {k: float(v) for k, v in target["design"].items()}
     u = ev._unit(design)
-    others = sorted((m for m in metas if m["stem"] != target["stem"]),
-                    key=lambda m: float(np.linalg.norm(ev._unit(m["design"]) - u)))[:starts]
+    others = sorted((float(np.linalg.norm(ev._unit(m["design"]) - u)), m["stem"])
+                    for m in metas if m["stem"] != target["stem"])[:starts]
     problem = ev.problem_for({})
     runs = []
-    for label, meta in [("cold", None)] + [(Path(m["stem"]).name, m) for m in others]:
-        warm = None if meta is None else folder.load_solve(meta["stem"])
+    for distance, stem in [(None, None)] + others:
+        warm = None if stem is None else folder.load_solve(stem)
         t0 = time.perf_counter()
         res = problem.solve(design, warm_start=warm, time_limit_s=spec.time_limit_s)
-        runs.append(dict(start=label, success=bool(res.success), status=res.status,
+        runs.append(dict(start="cold" if stem is None else Path(stem).name,
+                         success=bool(res.success), status=res.status,
                          lap_time_s=float(res.lap_time_s), objective=float(res.objective),
                          iterations=int(res.iterations), seconds=time.perf_counter() - t0,
-                         distance=None if meta is None else float(
-                             np.linalg.norm(ev._unit(meta["design"]) - u))))
+                         distance=distance))
     return dict(campaign=str(campaign.relative_to(ROOT)), rank=rank, design=design,
                 stored_lap_s=float(target["lap_time_s"]),
                 stored_warm_started=bool(target.get("warm_started")), runs=runs)

@@ -195,8 +195,6 @@ def table(label: str, also: tuple[str, ...] = ()) -> str:
                   "|---" * (3 + len(CHECKPOINTS) + len(TOLERANCES)) + "|"]
         per = {}
         for s, rs in runs.items():
-            if not rs:
-                continue
             m = [run_metrics(r, best_all) for r in rs]
             per[s] = m
             failed = sum(int(not np.isfinite(x)) for r in rs for x in r)
