@@ -87,7 +87,7 @@ time_limit_s = 300
 [sampler]
 name = "{sampler}"
 seed = {seed}
-n_startup = 8
+n_startup = 8{startup}
 
 [refine]
 top = 0
@@ -95,7 +95,7 @@ top = 0
 
 
 def run(label: str, problem: str, sampler: str, seed: int, solves: int, circuit: str,
-        spacing: float) -> Path:
+        spacing: float, startup: str | None = None) -> Path:
     from campaigns.campaign import run_campaign
 
     folder = OUT / label / f"{problem}-{sampler}-{seed}"
@@ -104,7 +104,9 @@ def run(label: str, problem: str, sampler: str, seed: int, solves: int, circuit:
     p = PROBLEMS[problem]
     spec.write_text(SPEC.format(problem=problem, sampler=sampler, seed=seed, solves=solves,
                                 circuit=circuit, spacing=spacing, mounting=p["mounting"],
-                                design=p["design"]))
+                                design=p["design"],
+                                startup="" if startup is None or sampler != "surrogate"
+                                else f'\nstartup = "{startup}"'))
     if not (folder / "done").is_file():
         t0 = time.perf_counter()
         run_campaign(spec, root=folder / "campaign", workers=1, progress=False, refine=False)
@@ -233,13 +235,16 @@ def main() -> int:
     parser.add_argument("--table", action="store_true")
     parser.add_argument("--with", dest="also", nargs="*", default=[], metavar="LABEL",
                         help="the table also shows these labels' runs, each a row of its own")
+    parser.add_argument("--startup", choices=("random", "sobol"), default=None,
+                        help="the surrogate sampler's start-up designs ([sampler] startup; "
+                             "default: the campaign default)")
     args = parser.parse_args()
     if not args.table:
         for seed in range(args.seeds):  # seeds outermost: a partial run covers every sampler
             for problem in args.problems:
                 for sampler in args.samplers:
                     run(args.label, problem, sampler, seed, args.solves, args.circuit,
-                        args.spacing)
+                        args.spacing, args.startup)
                     print(problem, sampler, seed, "done", flush=True)
     print(table(args.label, tuple(args.also)))
     return 0

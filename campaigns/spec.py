@@ -43,6 +43,8 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
     seed = 0
     n_startup = 10
+    startup = "random"                 # the surrogate's start-up designs: "random" (uniform,
+                                       # keyed by seed and trial) or "sobol" (scrambled Sobol)
     fidelities = ["full"]              # ["qss", "full"]: the QSS lap (~0.1 s) screens designs
                                        # (the prior mean of the surrogate; explore.fidelity);
                                        # ["coarse", "full"]: a 2x coarser 14-DOF mesh does
@@ -88,6 +90,8 @@ PRESET_DIR = Path(__file__).with_name("presets")
 
 SAMPLERS = ("surrogate", "gp", "tpe", "random", "grid")
 FIDELITIES = ("qss", "coarse", "full")
+#: the surrogate sampler's start-up designs (``explore.SurrogateSampler(startup=...)``)
+STARTUPS = ("random", "sobol")
 
 
 def _fullmodel_name(module: str, name: str):
@@ -158,6 +162,7 @@ class CampaignSpec:
     sampler: str = "surrogate"
     seed: int = 0
     n_startup: int = 10
+    startup: str = "random"
     surrogate: dict = field(default_factory=dict)
     refine_top: int = 1
     storage_url: str = ""
@@ -347,6 +352,7 @@ OPTIONS = (
     Option("evaluator", "lease_s", _number(minimum=2.0)),
     Option("sampler", "seed", _number(int, minimum=0)),
     Option("sampler", "n_startup", _number(int, minimum=2)),
+    Option("sampler", "startup", _one_of(lambda: STARTUPS)),
     Option("refine", "top", _number(int, minimum=0), "refine_top"),
     Option("storage", "url", _string, "storage_url"),
     Option("storage", "outage_s", _number(positive=True)),
@@ -538,9 +544,13 @@ def load_spec(path, base=None) -> CampaignSpec:
         _num(path, f"surrogate.{k}", v, positive=True)) for k, v in sur.items()}
     fidelities = _fidelities(path, data.get("sampler", {}).get("fidelities", ["full"]),
                              sampler, design)
+    options = _options(path, data)
+    if options.get("startup", "random") != "random" and sampler != "surrogate":
+        raise _err(path, "sampler.startup", f"a start-up design needs sampler 'surrogate' "
+                   f"(Optuna's samplers draw their own), got sampler {sampler!r}")
     return CampaignSpec(
         name=data["name"].strip(), path=str(path.resolve()), **vehicle, **track, design=design,
-        **budget, **_options(path, data), sampler=sampler, surrogate=surrogate,
+        **budget, **options, sampler=sampler, surrogate=surrogate,
         grid={k: list(v) for k, v in grid.items()}, grid_mode=grid_mode, fidelities=fidelities,
         energy_per_lap_mj=_energy(path, data, design, fidelities))
 
