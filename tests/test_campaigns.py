@@ -83,6 +83,11 @@ def tree_digest(root: Path) -> str:
      "sampler.fidelities: unknown fidelity 'fast'"),
     ({'seed = 1': 'seed = 1\nfidelities = ["qss", "full"]'},
      "sampler.fidelities: a cheap fidelity needs sampler 'surrogate', got 'random'"),
+    ({'seed = 1': 'seed = 1\nstartup = "lhs"'},
+     "sampler.startup: expected one of ['random', 'sobol'], got 'lhs'"),
+    ({'seed = 1': 'seed = 1\nstartup = "sobol"'},
+     "sampler.startup: a start-up design needs sampler 'surrogate' (Optuna's samplers draw "
+     "their own), got sampler 'random'"),
     ({'seed = 1': 'seed = 1\nfidelities = "qss"'},
      "sampler.fidelities: expected a list of names from ['qss', 'coarse', 'full'], got 'qss'"),
 ])
@@ -93,6 +98,24 @@ def test_spec_errors_name_the_field(tmp_path, change, message):
     text = str(exc.value)
     assert message in text and "\n" not in text
     assert str(path) in text or "does not exist" in text
+
+
+def test_sobol_startup_reaches_the_campaign_sampler(tmp_path):
+    """``[sampler] startup = "sobol"`` gives the campaign's surrogate sampler a scrambled Sobol
+    start-up: its first 8 designs put exactly one point in each eighth of every variable's
+    range (a property of the first 2^3 points of a scrambled Sobol sequence, which 8 uniform
+    random points have with probability 8!/8^8 ~ 0.24% per variable)."""
+    from campaigns.worker.sampling import make_campaign_sampler
+
+    spec = load_spec(write(tmp_path, spec_text(**{'name = "random"': 'name = "surrogate"',
+                                                  'seed = 1': 'seed = 1\nstartup = "sobol"'})))
+    assert spec.startup == "sobol"
+    dists = distributions_of(spec)
+    study = optuna.create_study(sampler=make_campaign_sampler(spec))
+    U = np.array([[(t.params[n] - d.low) / (d.high - d.low) for n, d in dists.items()]
+                  for t in (study.ask(dists) for _ in range(8))])
+    for column in U.T:
+        assert sorted(np.floor(column * 8).astype(int)) == list(range(8))
 
 
 def test_every_preset_loads():
