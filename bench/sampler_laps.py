@@ -105,7 +105,7 @@ def run(label: str, problem: str, sampler: str, seed: int, solves: int, circuit:
     spec.write_text(SPEC.format(problem=problem, sampler=sampler, seed=seed, solves=solves,
                                 circuit=circuit, spacing=spacing, mounting=p["mounting"],
                                 design=p["design"],
-                                startup="" if startup is None or sampler != "surrogate"
+                                startup="" if startup is None or sampler == "tpe"
                                 else f'\nstartup = "{startup}"'))
     if not (folder / "done").is_file():
         t0 = time.perf_counter()
@@ -236,8 +236,8 @@ def main() -> int:
     parser.add_argument("--with", dest="also", nargs="*", default=[], metavar="LABEL",
                         help="the table also shows these labels' runs, each a row of its own")
     parser.add_argument("--startup", choices=("random", "sobol"), default=None,
-                        help="the surrogate sampler's start-up designs ([sampler] startup; "
-                             "default: the campaign default)")
+                        help="the start-up designs of surrogate and gp ([sampler] startup; "
+                             "default: the campaign default; TPE draws its own)")
     args = parser.parse_args()
     if not args.table:
         for seed in range(args.seeds):  # seeds outermost: a partial run covers every sampler

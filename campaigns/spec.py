@@ -43,8 +43,8 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
     seed = 0
     n_startup = 10
-    startup = "random"                 # the surrogate's start-up designs: "random" (uniform,
-                                       # keyed by seed and trial) or "sobol" (scrambled Sobol)
+    startup = "random"                 # start-up designs of surrogate and gp: "random"
+                                       # (uniform) or "sobol" (scrambled Sobol)
     fidelities = ["full"]              # ["qss", "full"]: the QSS lap (~0.1 s) screens designs
                                        # (the prior mean of the surrogate; explore.fidelity);
                                        # ["coarse", "full"]: a 2x coarser 14-DOF mesh does
@@ -90,7 +90,8 @@ PRESET_DIR = Path(__file__).with_name("presets")
 
 SAMPLERS = ("surrogate", "gp", "tpe", "random", "grid")
 FIDELITIES = ("qss", "coarse", "full")
-#: the surrogate sampler's start-up designs (``explore.SurrogateSampler(startup=...)``)
+#: the start-up designs of the surrogate sampler (``explore.SurrogateSampler(startup=...)``) and
+#: of Optuna's GPSampler (its independent sampler: ``optuna.samplers.QMCSampler``)
 STARTUPS = ("random", "sobol")
 
 
@@ -545,9 +546,9 @@ def load_spec(path, base=None) -> CampaignSpec:
     fidelities = _fidelities(path, data.get("sampler", {}).get("fidelities", ["full"]),
                              sampler, design)
     options = _options(path, data)
-    if options.get("startup", "random") != "random" and sampler != "surrogate":
-        raise _err(path, "sampler.startup", f"a start-up design needs sampler 'surrogate' "
-                   f"(Optuna's samplers draw their own), got sampler {sampler!r}")
+    if options.get("startup", "random") != "random" and sampler not in ("surrogate", "gp"):
+        raise _err(path, "sampler.startup", f"a start-up design needs sampler 'surrogate' or "
+                   f"'gp' (the others draw their own), got sampler {sampler!r}")
     return CampaignSpec(
         name=data["name"].strip(), path=str(path.resolve()), **vehicle, **track, design=design,
         **budget, **options, sampler=sampler, surrogate=surrogate,

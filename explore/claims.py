@@ -16,7 +16,7 @@ import numpy as np
 import optuna
 
 from .records import CLAIM_RACE, DESIGN, REPEAT_MOVED, SEEN, record
-from .space import is_numeric, numeric_box, params_from_unit
+from .space import is_numeric, numeric_box, params_from_unit, sobol_points
 
 MOVE_SCALES = (0.01, 0.03, 0.1, 0.3)  # of the unit box, widening, 8 tries each
 
@@ -97,10 +97,16 @@ def claim(study, trial, params: dict, *, box, distributions, rng, lock=None,
 class ClaimingSampler(optuna.samplers.BaseSampler):
     """``inner`` with design claims over ``distributions``; ``lock`` (an object with
     ``acquire``/``release``, or None for one process) guards check and claim; ``seed`` drives
-    the moves of repeated designs."""
+    the moves of repeated designs. ``sobol_startup`` > 0 gives the first that many trials (by
+    number) the scrambled Sobol points keyed by ``sobol_seed`` instead of the inner sampler's
+    start-up (its random draws): the space-filling start-up of
+    :class:`explore.sampler.SurrogateSampler` ``(startup="sobol")`` for Optuna's samplers, so
+    that the two can be compared on the same kind of start-up."""
 
-    def __init__(self, inner, distributions, *, lock=None, seed: int | None = None):
+    def __init__(self, inner, distributions, *, lock=None, seed: int | None = None,
+                 sobol_startup: int = 0, sobol_seed: int | None = None):
         self.inner = inner
+        self.sobol_startup, self.sobol_seed = int(sobol_startup), sobol_seed
         self.distributions = dict(distributions)
         numeric = {n: d for n, d in self.distributions.items() if is_numeric(d)}
         self.box = numeric_box(numeric) if numeric else None  # None: nothing to move
@@ -113,8 +119,12 @@ class ClaimingSampler(optuna.samplers.BaseSampler):
         return dict(self.distributions)
 
     def sample_relative(self, study, trial, search_space):
-        own = self.inner.infer_relative_search_space(study, trial)
-        params = dict(self.inner.sample_relative(study, trial, own) if own else {})
+        if self.box is not None and trial.number < self.sobol_startup:
+            u = sobol_points(self.sobol_startup, self.box.dim, self.sobol_seed)[trial.number]
+            params = params_from_unit(u, self.box, self.distributions)
+        else:
+            own = self.inner.infer_relative_search_space(study, trial)
+            params = dict(self.inner.sample_relative(study, trial, own) if own else {})
         for name, dist in self.distributions.items():
             if name not in params:
                 params[name] = self.inner.sample_independent(study, trial, name, dist)

@@ -33,7 +33,6 @@ design is proposed. The parts, each a module with one job:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -41,7 +40,7 @@ from optuna.distributions import BaseDistribution
 from optuna.samplers import BaseSampler, RandomSampler
 from optuna.search_space import IntersectionSearchSpace
 from optuna.trial import TrialState
-from scipy.stats import kendalltau, qmc
+from scipy.stats import kendalltau
 
 from . import acquisition
 from .claims import claim, repeats, seen_designs
@@ -60,7 +59,7 @@ from .records import (
     record,
 )
 from .results import TARGET, results_table
-from .space import as_distributions, is_numeric, numeric_box, params_from_unit
+from .space import as_distributions, is_numeric, numeric_box, params_from_unit, sobol_points
 from .warping import OutputWarp
 
 __all__ = ["GEK_MAX", "GEK_SETTINGS", "PROPOSAL", "SurrogateSampler", "constraints_of",
@@ -154,8 +153,7 @@ class SurrogateSampler(BaseSampler):
             return np.random.default_rng([self._start_entropy, index, dim]).random(dim)
         pts = self._sobol_points.get(dim)
         if pts is None or len(pts) <= index:
-            m = max(5, int(math.ceil(math.log2(index + 1))) + 1)
-            pts = qmc.Sobol(d=dim, scramble=True, seed=self._seed).random_base2(m)
+            pts = sobol_points(2 * (index + 1), dim, self._seed)
             self._sobol_points[dim] = pts
         return pts[index]
 

@@ -16,7 +16,7 @@ from surrogates import DesignBox, Variable
 
 from .errors import ExploreError
 
-__all__ = ["as_distributions", "numeric_box", "params_from_unit"]
+__all__ = ["as_distributions", "numeric_box", "params_from_unit", "sobol_points"]
 
 
 def as_distributions(space: Mapping) -> dict[str, BaseDistribution]:
@@ -55,6 +55,16 @@ def numeric_box(distributions: Mapping[str, BaseDistribution]) -> DesignBox:
     if not vs:
         raise ExploreError("space has no numeric variable for the surrogate to model")
     return DesignBox(vs)
+
+
+def sobol_points(n: int, dim: int, seed: int | None) -> np.ndarray:
+    """The first ``n`` (at least 32) points of the scrambled Sobol sequence in ``dim``
+    dimensions keyed by ``seed``: the start-up design of the samplers that take one (the same
+    points in every worker of a campaign, indexed by trial number)."""
+    from scipy.stats import qmc
+
+    m = max(5, int(math.ceil(math.log2(max(n, 1)))))
+    return qmc.Sobol(d=dim, scramble=True, seed=seed).random_base2(m)
 
 
 def is_numeric(d: BaseDistribution) -> bool:

@@ -86,7 +86,7 @@ def tree_digest(root: Path) -> str:
     ({'seed = 1': 'seed = 1\nstartup = "lhs"'},
      "sampler.startup: expected one of ['random', 'sobol'], got 'lhs'"),
     ({'seed = 1': 'seed = 1\nstartup = "sobol"'},
-     "sampler.startup: a start-up design needs sampler 'surrogate' (Optuna's samplers draw "
+     "sampler.startup: a start-up design needs sampler 'surrogate' or 'gp' (the others draw "
      "their own), got sampler 'random'"),
     ({'seed = 1': 'seed = 1\nfidelities = "qss"'},
      "sampler.fidelities: expected a list of names from ['qss', 'coarse', 'full'], got 'qss'"),
@@ -100,15 +100,18 @@ def test_spec_errors_name_the_field(tmp_path, change, message):
     assert str(path) in text or "does not exist" in text
 
 
-def test_sobol_startup_reaches_the_campaign_sampler(tmp_path):
-    """``[sampler] startup = "sobol"`` gives the campaign's surrogate sampler a scrambled Sobol
-    start-up: its first 8 designs put exactly one point in each eighth of every variable's
-    range (a property of the first 2^3 points of a scrambled Sobol sequence, which 8 uniform
-    random points have with probability 8!/8^8 ~ 0.24% per variable)."""
+@pytest.mark.parametrize("sampler", ["surrogate", "gp"])
+def test_sobol_startup_reaches_the_campaign_sampler(tmp_path, sampler):
+    """``[sampler] startup = "sobol"`` gives the campaign's surrogate sampler, and Optuna's
+    GPSampler through its independent sampler, a scrambled Sobol start-up: the first 8 designs
+    put exactly one point in each eighth of every variable's range (a property of the first 2^3
+    points of a scrambled Sobol sequence, which 8 uniform random points have with probability
+    8!/8^8 ~ 0.24% per variable)."""
     from campaigns.worker.sampling import make_campaign_sampler
 
-    spec = load_spec(write(tmp_path, spec_text(**{'name = "random"': 'name = "surrogate"',
-                                                  'seed = 1': 'seed = 1\nstartup = "sobol"'})))
+    spec = load_spec(write(tmp_path, spec_text(**{
+        'name = "random"': f'name = "{sampler}"',
+        'seed = 1': 'seed = 1\nstartup = "sobol"\nn_startup = 8', 'n_startup = 3\n': ''})))
     assert spec.startup == "sobol"
     dists = distributions_of(spec)
     study = optuna.create_study(sampler=make_campaign_sampler(spec))

@@ -118,5 +118,7 @@ def make_campaign_sampler(spec, lock=None):
 
     options = {"n_startup_trials": spec.n_startup} if spec.sampler in ("gp", "tpe") else {}
     inner = make_sampler(spec.sampler, dists, worker_seed, **options)
-    return ClaimingSampler(inner, dists, lock=lock, seed=worker_seed + 1)
+    sobol = spec.n_startup if spec.startup == "sobol" else 0
+    return ClaimingSampler(inner, dists, lock=lock, seed=worker_seed + 1, sobol_startup=sobol,
+                           sobol_seed=spec.seed)
 
