@@ -1,10 +1,17 @@
 """The output scale the models learn: z = log(y - min(y) + delta), or y itself.
 
 Owns :class:`OutputWarp`. delta is 10% of (median - min) (:func:`explore.fidelity.log_shift`);
-gradients are warped with the values (dz = dy / (y - min + delta)). The warping is monotone
-(the ranking, and so the acquisition's choice, is that of y) and tames the far-off results a
-design box always holds (a lap twice as long as the best one), which otherwise dominate the
-fitted length scales and drive EI to the box's corners. With gradients it is always applied.
+gradients are warped with the values (dz = dy / (y - min + delta)). min - delta is the lowest
+value the models can predict, so delta is also how much better than the incumbent they believe
+a design can be. With gradients, delta is at least the incumbent's improvement over the last
+``PROGRESS_WINDOW`` results (:func:`recent_progress`): a search that keeps improving by more
+than delta shows that the floor is too shallow, and under it EI takes steps that each gain
+about delta (a lap 0.1 s off the best, improving 5-10 ms per solve for 20 solves, is what
+that looks like); once the improvements stop, the floor returns to the 10% rule. The warping
+is monotone (the ranking, and so the acquisition's choice, is that of y) and tames the far-off
+results a design box always holds (a lap twice as long as the best one), which otherwise
+dominate the fitted length scales and drive EI to the box's corners. With gradients it is
+always applied.
 
 With values only (``mode="auto"``) it is chosen by the marginal likelihood of the observed y
 under a GP on each scale (ARD Matern-5/2 on standardised values; the warped one's
@@ -28,6 +35,18 @@ from .fidelity import log_shift
 from .results import TARGET, has_gradients
 
 MODES = ("auto", "log", "none")
+#: the results over which the incumbent's improvement bounds delta from below (with gradients)
+PROGRESS_WINDOW = 3
+
+
+def recent_progress(y, window: int = PROGRESS_WINDOW) -> float:
+    """How much the running minimum of ``y`` (in trial order) fell over its
+    last ``window`` entries (0 with ``window`` or fewer)."""
+    y = np.asarray(y, float)
+    if len(y) <= window:
+        return 0.0
+    running = np.minimum.accumulate(y)
+    return float(running[-(window + 1)] - running[-1])
 
 
 def gp_log_density(U: np.ndarray, y: np.ndarray) -> float:
@@ -69,9 +88,11 @@ class OutputWarp:
             return table
         y = table.loc[feas, TARGET].to_numpy()
         lo, delta = log_shift(y)
+        grads = has_gradients(table.loc[feas], box)
+        if grads:
+            delta = max(delta, recent_progress(y))
         if not delta > 0:
             return table
-        grads = has_gradients(table.loc[feas], box)
         if not self._use_log(table.loc[feas, list(box.names)], y, lo, delta, box, grads):
             return table
         out = table.copy()

@@ -277,6 +277,36 @@ def test_ensemble_must_beat_the_gp_clearly_on_the_same_rows():
     assert not _clearly_better(SimpleNamespace(), gp)  # no out-of-bag rows: keep the GP
 
 
+def test_log_floor_follows_the_incumbents_progress_with_gradients():
+    """With gradients the log warping's delta (how far below the incumbent the models can
+    predict) is at least the running minimum's fall over the last 3 results; values only it is
+    the 10% rule alone. Hand-computed on 7 results, laps 5, 4, 3, 2.9, 2.6, 2.3, 2.2: the
+    running minimum was 2.9 three results back and is 2.2 now, a fall of 0.7, against 10% of
+    (median 2.9 - min 2.2) = 0.07."""
+    import pandas as pd
+
+    from explore.results import TARGET
+    from explore.warping import OutputWarp, recent_progress
+    from surrogates import DesignBox, gradient_column
+
+    y = np.array([5.0, 4.0, 3.0, 2.9, 2.6, 2.3, 2.2])
+    assert recent_progress(y) == pytest.approx(2.9 - 2.2, abs=1e-12)
+    assert recent_progress(y[:3]) == 0.0  # no result three back yet
+    assert recent_progress(np.array([1.0, 3.0, 4.0, 5.0, 6.0])) == 0.0  # no improvement
+    box = DesignBox([("a", 0.0, 1.0), ("b", 0.0, 1.0)])
+    U = np.random.default_rng(0).random((len(y), 2))
+    table = pd.DataFrame({"a": U[:, 0], "b": U[:, 1], "feasible": True, TARGET: y})
+    warp = OutputWarp("log")
+    warp.apply(table, box)
+    assert warp.params == pytest.approx((2.2, 0.1 * (2.9 - 2.2)))
+    grads = table.assign(**{gradient_column(TARGET, n): 0.1 for n in box.names})
+    out = warp.apply(grads, box)
+    assert warp.params == pytest.approx((2.2, 0.7))
+    shifted = y - 2.2 + 0.7
+    np.testing.assert_allclose(out[TARGET], np.log(shifted))
+    np.testing.assert_allclose(out[gradient_column(TARGET, "a")], 0.1 / shifted)
+
+
 def test_output_warping_is_chosen_by_the_likelihood():
     """Values only, the output scale is the one with the highest marginal likelihood (with the
     Jacobian of the warping): for y = exp(4 sum x) the log scale (on which y is nearly linear),
