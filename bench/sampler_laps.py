@@ -2,9 +2,10 @@
 
 Two lap-time campaign problems on a built-in real circuit (Norisring, the shortest), run as a
 user runs them: ``campaigns.run_campaign`` with one worker, the paper's car, gradients
-returned by every solve, 8 start-up designs, no refinement; ``--seeds`` sampler seeds x
-``--solves`` solves x the samplers ``surrogate`` (chicane's), ``gp`` (Optuna's GPSampler) and
-``tpe``:
+returned by every solve, 8 start-up designs (each sampler's default kind: scrambled Sobol for
+the surrogate, random for GPSampler and TPE; ``--startup`` sets ``[sampler] startup``), no
+refinement; ``--seeds`` sampler seeds x ``--solves`` solves x the samplers ``surrogate``
+(chicane's), ``gp`` (Optuna's GPSampler) and ``tpe``:
 
 * ``setup4``: front and rear anti-roll bars, mass centre, rear power (on-board motors);
 * ``powertrain7``: the uniform motor variables (base speed, cpsr, gear ratio), rear power,
@@ -235,7 +236,7 @@ def main() -> int:
     parser.add_argument("--table", action="store_true")
     parser.add_argument("--with", dest="also", nargs="*", default=[], metavar="LABEL",
                         help="the table also shows these labels' runs, each a row of its own")
-    parser.add_argument("--startup", choices=("random", "sobol"), default=None,
+    parser.add_argument("--startup", choices=("auto", "random", "sobol"), default=None,
                         help="the start-up designs of surrogate and gp ([sampler] startup; "
                              "default: the campaign default; TPE draws its own)")
     args = parser.parse_args()

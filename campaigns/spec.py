@@ -43,8 +43,9 @@ Example (every field but ``name``, a vehicle, a track and one design variable ha
     name = "surrogate"                 # surrogate | gp | tpe | random | grid
     seed = 0
     n_startup = 10
-    startup = "random"                 # start-up designs of surrogate and gp: "random"
-                                       # (uniform) or "sobol" (scrambled Sobol)
+    startup = "auto"                   # start-up designs: "auto" (surrogate: scrambled
+                                       # Sobol; the others their own random draws),
+                                       # "random" or "sobol" (surrogate and gp)
     fidelities = ["full"]              # ["qss", "full"]: the QSS lap (~0.1 s) screens designs
                                        # (the prior mean of the surrogate; explore.fidelity);
                                        # ["coarse", "full"]: a 2x coarser 14-DOF mesh does
@@ -91,8 +92,11 @@ PRESET_DIR = Path(__file__).with_name("presets")
 SAMPLERS = ("surrogate", "gp", "tpe", "random", "grid")
 FIDELITIES = ("qss", "coarse", "full")
 #: the start-up designs of the surrogate sampler (``explore.SurrogateSampler(startup=...)``) and
-#: of Optuna's GPSampler (its independent sampler: ``optuna.samplers.QMCSampler``)
-STARTUPS = ("random", "sobol")
+#: of Optuna's GPSampler (:class:`explore.claims.ClaimingSampler`): "auto" is Sobol for the
+#: surrogate (a campaign's solves always return gradients, and its gradient-enhanced GP learns
+#: more from a space-filling start: README, "Lap-time campaigns") and each Optuna sampler's own
+#: random draws for the others
+STARTUPS = ("auto", "random", "sobol")
 
 
 def _fullmodel_name(module: str, name: str):
@@ -163,7 +167,7 @@ class CampaignSpec:
     sampler: str = "surrogate"
     seed: int = 0
     n_startup: int = 10
-    startup: str = "random"
+    startup: str = "auto"
     surrogate: dict = field(default_factory=dict)
     refine_top: int = 1
     storage_url: str = ""
@@ -546,7 +550,7 @@ def load_spec(path, base=None) -> CampaignSpec:
     fidelities = _fidelities(path, data.get("sampler", {}).get("fidelities", ["full"]),
                              sampler, design)
     options = _options(path, data)
-    if options.get("startup", "random") != "random" and sampler not in ("surrogate", "gp"):
+    if options.get("startup", "auto") == "sobol" and sampler not in ("surrogate", "gp"):
         raise _err(path, "sampler.startup", f"a start-up design needs sampler 'surrogate' or "
                    f"'gp' (the others draw their own), got sampler {sampler!r}")
     return CampaignSpec(

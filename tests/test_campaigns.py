@@ -84,7 +84,7 @@ def tree_digest(root: Path) -> str:
     ({'seed = 1': 'seed = 1\nfidelities = ["qss", "full"]'},
      "sampler.fidelities: a cheap fidelity needs sampler 'surrogate', got 'random'"),
     ({'seed = 1': 'seed = 1\nstartup = "lhs"'},
-     "sampler.startup: expected one of ['random', 'sobol'], got 'lhs'"),
+     "sampler.startup: expected one of ['auto', 'random', 'sobol'], got 'lhs'"),
     ({'seed = 1': 'seed = 1\nstartup = "sobol"'},
      "sampler.startup: a start-up design needs sampler 'surrogate' or 'gp' (the others draw "
      "their own), got sampler 'random'"),
@@ -100,25 +100,29 @@ def test_spec_errors_name_the_field(tmp_path, change, message):
     assert str(path) in text or "does not exist" in text
 
 
-@pytest.mark.parametrize("sampler", ["surrogate", "gp"])
-def test_sobol_startup_reaches_the_campaign_sampler(tmp_path, sampler):
-    """``[sampler] startup = "sobol"`` gives the campaign's surrogate sampler, and Optuna's
-    GPSampler through its independent sampler, a scrambled Sobol start-up: the first 8 designs
-    put exactly one point in each eighth of every variable's range (a property of the first 2^3
-    points of a scrambled Sobol sequence, which 8 uniform random points have with probability
-    8!/8^8 ~ 0.24% per variable)."""
+@pytest.mark.parametrize("sampler, startup, sobol", [
+    ("surrogate", None, True), ("surrogate", "sobol", True), ("gp", "sobol", True),
+    ("surrogate", "random", False), ("gp", None, False)])
+def test_sobol_startup_reaches_the_campaign_sampler(tmp_path, sampler, startup, sobol):
+    """``[sampler] startup = "sobol"`` (the surrogate's default, ``"auto"``) gives the campaign's
+    surrogate sampler, and Optuna's GPSampler through the claiming wrapper, a scrambled Sobol
+    start-up: the first 8 designs put exactly one point in each eighth of every variable's
+    range (a property of the first 2^3 points of a scrambled Sobol sequence, which 8 uniform
+    random points have with probability 8!/8^8 ~ 0.24% per variable, ~1e-8 for all three).
+    ``"random"``, and GPSampler by default, keep uniform random draws."""
     from campaigns.worker.sampling import make_campaign_sampler
 
+    line = "" if startup is None else f'\nstartup = "{startup}"'
     spec = load_spec(write(tmp_path, spec_text(**{
         'name = "random"': f'name = "{sampler}"',
-        'seed = 1': 'seed = 1\nstartup = "sobol"\nn_startup = 8', 'n_startup = 3\n': ''})))
-    assert spec.startup == "sobol"
+        'seed = 1': f'seed = 1{line}\nn_startup = 8', 'n_startup = 3\n': ''})))
+    assert spec.startup == (startup or "auto")
     dists = distributions_of(spec)
     study = optuna.create_study(sampler=make_campaign_sampler(spec))
     U = np.array([[(t.params[n] - d.low) / (d.high - d.low) for n, d in dists.items()]
                   for t in (study.ask(dists) for _ in range(8))])
-    for column in U.T:
-        assert sorted(np.floor(column * 8).astype(int)) == list(range(8))
+    stratified = [sorted(np.floor(column * 8).astype(int)) == list(range(8)) for column in U.T]
+    assert all(stratified) if sobol else not all(stratified)
 
 
 def test_every_preset_loads():

@@ -110,7 +110,8 @@ def make_campaign_sampler(spec, lock=None):
                 cheap.update(low_fidelity_start=max(4, math.ceil(10 * d / (d + 1))),
                              low_fidelity_local=0)
         sampler = make_sampler("surrogate", dists, spec.seed, n_startup_trials=spec.n_startup,
-                               startup=spec.startup, model_options=spec.surrogate or None,
+                               startup="sobol" if spec.startup == "auto" else spec.startup,
+                               model_options=spec.surrogate or None,
                                design_lock=lock, **cheap)
         sampler.reseed_rng(worker_seed)
         return sampler
